@@ -159,6 +159,24 @@ def json_default(obj: object) -> object:
     return str(obj)  # Path, enums, anything else: its text
 
 
+def jsonable(obj: Any) -> Any:
+    """Strict-JSON values through dicts, lists and tuples: NaN/inf/NA -> null, numpy ->
+    Python, anything else through :func:`json_default`."""
+    if obj is None or obj is pd.NA:
+        return None
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, str | bytes):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, int | float | str | bool):
+        return obj
+    return json_default(obj)
+
+
 def dumps(obj: object) -> str:
     return json.dumps(obj, default=json_default)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from benchctl.errors import BenchctlError
+from benchctl.store_read import jsonable
 
 HELP = "wind along a flight log: square-root UKF, optional RTS smoothing, 1-sigma bounds"
 
@@ -194,22 +195,9 @@ def _print_holdout(h: dict[str, Any]) -> None:
                   f"{_fmt(v['heading_rms_deg'], '.1f')} deg" for k, v in sc.items()))
 
 
-def _json_ready(value: Any) -> Any:
-    """NaN and inf to None, numpy scalars to Python, through dicts and lists."""
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if hasattr(value, "item") and not isinstance(value, str):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def turn_summary(log: Any, result: Any) -> tuple[dict[str, Any], Any, Any]:
-    """The turn reference of ``log``, the comparison of ``result`` with it, and their
-    JSON-ready summary (``turns``: one row per accepted turn; ``verdict``)."""
+def turn_summary(log: Any, result: Any) -> tuple[dict[str, Any], Any]:
+    """The JSON-ready summary of the turn reference of ``log`` and of ``result``'s agreement
+    with it (``turns``: one row per accepted turn; ``verdict``), and the comparison."""
     from estimation.wind import compare, turn_reference
 
     ref = turn_reference(log, gps_latency_s=result.options.gps_latency_s)
@@ -221,7 +209,7 @@ def turn_summary(log: Any, result: Any) -> tuple[dict[str, Any], Any, Any]:
                turns=cmp.to_frame().to_dict("records"),
                rejected_turns=ref.to_frame(rejected=True)[
                    ["t_start_s", "t_end_s", "reasons"]].to_dict("records"))
-    return _json_ready(out), ref, cmp
+    return jsonable(out), cmp
 
 
 def run_wind(args: argparse.Namespace) -> int:
@@ -244,12 +232,12 @@ def run_wind(args: argparse.Namespace) -> int:
     summary = result.summary()
     summary["log"] = args.log
     summary["output"] = str(out)
-    summary["turn_reference"], ref, cmp = turn_summary(log, result)
+    summary["turn_reference"], cmp = turn_summary(log, result)
     if args.holdout:
         from estimation.wind.holdout import holdout
 
         try:
-            summary["holdout"] = _json_ready(
+            summary["holdout"] = jsonable(
                 holdout(log, smooth=args.smooth, aoa=args.aoa, **options).to_dict())
         except ValueError as exc:
             raise BenchctlError(f"{args.log}: {exc}") from None

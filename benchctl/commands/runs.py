@@ -65,25 +65,8 @@ def _open(args: argparse.Namespace) -> RunStore:
     return RunStore(args.db, create=False)
 
 
-def _jsonable(obj: Any) -> Any:
-    """Strict-JSON values: NaN/inf/NA -> null, numpy -> Python."""
-    if obj is None or obj is pd.NA:
-        return None
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, str | bytes):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, int | float | str | bool):
-        return obj
-    return rd.json_default(obj)
-
-
 def _records(df: pd.DataFrame) -> list[dict[str, Any]]:
-    return [_jsonable(r) for r in df.astype(object).to_dict("records")]
+    return [rd.jsonable(r) for r in df.astype(object).to_dict("records")]
 
 
 def _fmt(v: Any) -> str:
@@ -92,7 +75,7 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.6g}"
     if isinstance(v, dict | list):
-        return json.dumps(_jsonable(v))
+        return json.dumps(rd.jsonable(v))
     return str(v)
 
 
@@ -136,7 +119,7 @@ def run_show(args: argparse.Namespace) -> int:
     if args.json:
         out = {"run": info, "metadata": data["metadata"], "events": _records(events),
                "points": _records(points)}
-        print(json.dumps(_jsonable(out)))
+        print(json.dumps(rd.jsonable(out)))
         return 0
     print(f"run {info['id']}: {info['status']}  started {info['started_utc']}  "
           f"ended {_fmt(info['ended_utc'])}  {info['n_samples']} samples, "
@@ -163,7 +146,7 @@ def _for_file(df: pd.DataFrame, fmt: str) -> pd.DataFrame:
     out = df.copy()
     for c in out.columns:
         if out[c].dtype == object and out[c].map(lambda v: isinstance(v, dict | list)).any():
-            out[c] = out[c].map(lambda v: None if v is None else json.dumps(_jsonable(v)))
+            out[c] = out[c].map(lambda v: None if v is None else json.dumps(rd.jsonable(v)))
         if fmt == "parquet" and out[c].dtype == object:
             mixed = out[c].dropna().map(type).nunique() > 1
             if mixed:

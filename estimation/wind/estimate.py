@@ -259,11 +259,6 @@ def estimate(log: pd.DataFrame, smooth: bool = False, aoa: bool = False,
     return _assemble(log, prep, cfg, filtered, smoothed, engine, passes, aoa)
 
 
-def _std_of(s: NDArray[np.float64], i: int) -> NDArray[np.float64]:
-    """1-sigma of state ``i`` from square roots ``s`` (N, n, n)."""
-    return np.sqrt(np.einsum("kj,kj->k", s[:, i, :], s[:, i, :]))
-
-
 def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: FilterResult,
               smoothed: FilterResult | None, engine: str, passes: int, aoa: bool
               ) -> WindEstimate:
@@ -277,9 +272,10 @@ def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: Filte
     cov[k0:] = np.einsum("kij,klj->kil", out.s[:, 3:6, :], out.s[:, 3:6, :])
     scale_std = np.full(big, np.nan)
     _, ic, ih, ib = cfg.layout
+    std = out.std
     if ic >= 0:  # airspeed_scale = 1 / c, its 1-sigma to first order sigma_c / c^2
         scale = 1.0 / x[:, ic]
-        scale_std[k0:] = _std_of(out.s, ic) * scale[k0:] ** 2
+        scale_std[k0:] = std[:, ic] * scale[k0:] ** 2
     else:
         scale = np.where(np.arange(big) >= k0, 1.0 / cfg.gain, np.nan)
         scale_std[k0:] = 0.0
@@ -287,7 +283,7 @@ def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: Filte
     heading_std = np.where(np.arange(big) >= k0, 0.0, np.nan)
     if ih >= 0:
         heading = x[:, ih].copy()
-        heading_std[k0:] = _std_of(out.s, ih)
+        heading_std[k0:] = std[:, ih]
     vb = x[:, 0:3]
     speed = np.linalg.norm(vb, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):

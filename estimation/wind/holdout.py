@@ -36,6 +36,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from estimation.wind.estimate import estimate
+from estimation.wind.inputs import prepare
+from estimation.wind.options import WindOptions
 from estimation.wind.result import WindEstimate
 from estimation.wind.turn_result import TurnReference
 from estimation.wind.turns import turn_reference
@@ -106,13 +108,13 @@ def _turn_fixes(log: pd.DataFrame, ref: TurnReference, latency: float
     t = log.index.to_numpy(dtype=np.float64)
     gps = log[["vn", "ve"]].to_numpy(dtype=np.float64)
     fix = np.isfinite(gps).all(axis=1)
-    held = log[["airspeed_m_s", "pitch", "yaw"]].astype(np.float64).ffill().bfill()
+    held = log[["airspeed_m_s", "pitch", "yaw"]].astype(np.float64).ffill().bfill().to_numpy()
     air, pitot, yaw = [], [], []
     for turn in ref.turns:
         rows = np.flatnonzero(fix & (t >= turn.t_start_s) & (t <= turn.t_end_s))
         at = np.clip(np.searchsorted(t, t[rows] - latency), 0, t.size - 1)
         air.append(gps[rows] - [turn.wind_n, turn.wind_e])
-        vals = held.to_numpy()[at]
+        vals = held[at]
         pitot.append(vals[:, 0] * np.cos(vals[:, 1]))
         yaw.append(vals[:, 2])
     if not air:
@@ -154,14 +156,14 @@ def holdout(log: pd.DataFrame, smooth: bool = True, aoa: bool = False,
     ValueError
         Less than :data:`MIN_HALF_S` of airborne flight in a half (one line).
     """
-    full = estimate(log, smooth=False, aoa=aoa, **options)
-    t_air = full.t[full.airborne]
+    prep = prepare(log, WindOptions.from_dict(options), aoa)  # airborne rows, no filtering
+    t_air = prep.t[prep.airborne]
     if t_air.size == 0 or t_air[-1] - t_air[0] < 2 * MIN_HALF_S:
         raise ValueError(f"wind hold-out: needs at least {2 * MIN_HALF_S:g} s of airborne "
                          f"flight, the log has {t_air[-1] - t_air[0] if t_air.size else 0:.0f}")
     split = float(0.5 * (t_air[0] + t_air[-1]))
     t = log.index.to_numpy(dtype=np.float64)
-    latency = float(full.options.gps_latency_s)
+    latency = float(prep.options.gps_latency_s)
     parts = {"first": log[t < split], "second": log[t >= split]}
     calib = {name: _calibration(estimate(part, smooth=smooth, aoa=aoa, **options))
              for name, part in parts.items()}

@@ -89,7 +89,6 @@ def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
     t = log.index.to_numpy(dtype=np.float64)
     imu = _held(log, IMU)
     euler = _held(log, ATTITUDE)
-    u = inputs(imu[:, 0:3], imu[:, 3:6], euler)
     gps = _shift_back(t, np.column_stack([_column(log, c) for c in GPS]),
                       options.gps_latency_s)
     pitot = _column(log, "airspeed_m_s")
@@ -119,9 +118,8 @@ def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
         else options.estimate_heading)
     if not options.estimate_heading and options.heading_offset_rad != 0.0:
         # a known, fixed offset: the attitude's yaw corrected before it enters the model
-        true_yaw = euler.copy()
-        true_yaw[:, 2] -= options.heading_offset_rad
-        u = inputs(imu[:, 0:3], imu[:, 3:6], true_yaw)
+        euler[:, 2] -= options.heading_offset_rad
+    u = inputs(imu[:, 0:3], imu[:, 3:6], euler)
     u[:, 18:21] = (options.wind_walk_h_m_s_sqrt_s, options.wind_walk_h_m_s_sqrt_s,
                    options.wind_walk_d_m_s_sqrt_s)
     x0, s0 = _prior(options, u[start], pitot[start], gps, t, start)

@@ -29,6 +29,9 @@ from estimation.wind.model import (
     QP_HEADING,
     QP_HEADING_WALK,
     QP_TAU,
+    QP_WALK_MAX,
+    QP_WALK_MIN,
+    QP_WALK_RATE,
     QP_WALK_WINDOW,
 )
 
@@ -192,8 +195,8 @@ def adapt_walk(inn, u, k, t, qpar, st):
     and vertical GPS innovations is updated and the log walks move by ``rate dt rho``
     (:mod:`estimation.wind.adapt`). ``st`` (10,): the correlation sums, the previous fix's
     innovations and time, the two log walks."""
-    window, lo, hi = qpar[QP_WALK_WINDOW], qpar[QP_WALK_WINDOW + 1], qpar[QP_WALK_WINDOW + 2]
-    rate = qpar[QP_WALK_WINDOW + 3]
+    window, lo, hi = qpar[QP_WALK_WINDOW], qpar[QP_WALK_MIN], qpar[QP_WALK_MAX]
+    rate = qpar[QP_WALK_RATE]
     if math.isfinite(inn[k, 0]) and math.isfinite(inn[k, 1]) and math.isfinite(inn[k, 2]):
         if math.isfinite(st[7]):
             dt = t[k] - st[7]

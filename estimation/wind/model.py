@@ -148,6 +148,9 @@ QP_BIAS_WALK = Q_PARAMS.index("bias_walk")
 QP_HEADING = Q_PARAMS.index("heading_index")
 QP_HEADING_WALK = Q_PARAMS.index("heading_walk")
 QP_WALK_WINDOW = Q_PARAMS.index("walk_window_s")
+QP_WALK_MIN = Q_PARAMS.index("walk_min")
+QP_WALK_MAX = Q_PARAMS.index("walk_max")
+QP_WALK_RATE = Q_PARAMS.index("walk_rate")
 
 
 class Layout(NamedTuple):
