@@ -1,7 +1,7 @@
 """Typed, timestamped samples in SI units: what every driver yields.
 
 Every sample carries ``t``, the host monotonic time (s) of the measurement on the one time
-axis of the bench (board clocks mapped by :mod:`benchctl.timesync`; devices without a
+axis of the bench (board clocks mapped by :mod:`benchctl.bench.timesync`; devices without a
 clock are stamped on receipt), and ``source``, the device name. Board samples also keep
 the raw board tick ``t_board_us`` (unwrapped) and the receive time ``t_rx`` so that a
 recorded run can be re-aligned offline.

@@ -10,7 +10,7 @@ How it is measured
   --json``; its first stdout line gives the pty paths), so that this process's CPU is the
   host's only. The host opens ``DaqBoard`` (DAQ pty), ``KissTelemetry`` (KISS pty,
   ``expected_rate_hz=50``) and ``DroneCanEsc`` through python-can's ``slcan`` interface on
-  the simulated SLCAN adapter's pty, runs a :class:`benchctl.acquisition.Acquisition` over
+  the simulated SLCAN adapter's pty, runs a :class:`benchctl.bench.acquisition.Acquisition` over
   the three, and the main thread drains the samples, sends ``HB`` every ``--hb-ms`` and a
   PWM step every ``--pwm-step-s`` (so the motor turns and RPM sentences flow).
 * Host CPU over the window: ``resource.getrusage(RUSAGE_SELF)`` user+sys of this process
@@ -69,12 +69,12 @@ from sim_handles import (
     thread_clocks,
 )
 
-from benchctl.acquisition import Acquisition
-from benchctl.devices.base import Device, DeviceStats
-from benchctl.devices.daq import BAUDRATE as DAQ_BAUDRATE
-from benchctl.devices.daq import DaqBoard
-from benchctl.devices.dronecan import DroneCanEsc
-from benchctl.devices.kiss import KissTelemetry
+from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.devices.base import Device, DeviceStats
+from benchctl.bench.devices.daq import BAUDRATE as DAQ_BAUDRATE
+from benchctl.bench.devices.daq import DaqBoard
+from benchctl.bench.devices.dronecan import DroneCanEsc
+from benchctl.bench.devices.kiss import KissTelemetry
 from benchctl.errors import BenchctlError
 from benchctl.protocols import bdaq
 from benchctl.samples import LinkEvent, Sample

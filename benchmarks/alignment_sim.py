@@ -8,8 +8,9 @@ How it is measured
 A :class:`hw_sim.bench.SimBench` runs in this process with
 ``SimConfig.with_clock(drift_ppm=--drift-ppm, start_us=2**32 - --wrap-after-s * 1e6,
 latency_max_s=--latency-ms * 1e-3, seed=--seed)`` (the board's uint32 microsecond clock
-wraps ``--wrap-after-s`` after start). The real driver, :class:`benchctl.devices.daq.DaqBoard`,
-opens the DAQ pty and an :class:`benchctl.acquisition.Acquisition` runs for ``--seconds``.
+wraps ``--wrap-after-s`` after start). The real driver,
+:class:`benchctl.bench.devices.daq.DaqBoard`, opens the DAQ pty and an
+:class:`benchctl.bench.acquisition.Acquisition` runs for ``--seconds``.
 For every LoadCellSample the error ``e = t - truth`` is taken, with
 ``truth = sim.board_ticks_to_host(t_board_us)``, the host monotonic time at which the board
 sampled (the inverse of the simulator's board clock). Samples of the first ``--warmup-s``
@@ -17,7 +18,7 @@ of the acquisition are discarded. Four estimates of the sample time are compared
 
 * online: ``s.t``, the driver's causal ClockSync mapping at the moment the line arrived
   (lower envelope of a sliding window, Moon et al. 1999);
-* offline: ``benchctl.timesync.fit_clock`` refitted on every (t_board_us, t_rx) pair of the
+* offline: ``benchctl.bench.timesync.fit_clock`` refitted on every (t_board_us, t_rx) pair of the
   recording (LC, PWR, AIR and RPM samples);
 * naive reference: receive-time stamping, ``s.t_rx``;
 * OLS: ``numpy.polyfit`` of t_rx on t_board_us (degree 1) over the same pairs.
@@ -38,10 +39,10 @@ import time
 
 import numpy as np
 
-from benchctl.acquisition import Acquisition
-from benchctl.devices.daq import DaqBoard
+from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.devices.daq import DaqBoard
+from benchctl.bench.timesync import fit_clock
 from benchctl.samples import AirSample, LoadCellSample, PowerSample, RpmSample
-from benchctl.timesync import fit_clock
 from hw_sim.bench import SimBench, SimConfig
 from hw_sim.clock import WRAP
 

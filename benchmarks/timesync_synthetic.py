@@ -1,4 +1,4 @@
-"""Synthetic benchmark of benchctl.timesync against ordinary least squares.
+"""Synthetic benchmark of benchctl.bench.timesync against ordinary least squares.
 
 A board clock with ``--drift-ppm`` drift (starting 5 s before a uint32 wrap) sends
 ``--rate-hz`` lines; each gets a uniform(0, ``--latency-ms``) latency, a fraction
@@ -20,7 +20,7 @@ import time
 import numpy as np
 import statsmodels.api as sm
 
-from benchctl.timesync import ClockSync, Unwrapper, fit_clock
+from benchctl.bench.timesync import ClockSync, Unwrapper, fit_clock
 
 WRAP = 2**32
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from benchctl.devices.base import Device
-from benchctl.devices.daq import DaqBoard
+from benchctl.bench.devices.base import Device
+from benchctl.bench.devices.daq import DaqBoard
 from benchctl.samples import Sample
 from hw_sim.bench import SimBench, SimConfig
 

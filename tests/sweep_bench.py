@@ -5,15 +5,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-from benchctl.acquisition import Acquisition
-from benchctl.calibration import BenchCalibration, scale_from_load
-from benchctl.controller import SweepController, SweepResult
-from benchctl.hardware import Devices, open_devices, tare_daq
+from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.calibration import BenchCalibration, scale_from_load
+from benchctl.bench.controller import SweepController, SweepResult
+from benchctl.bench.hardware import Devices, open_devices, tare_daq
+from benchctl.bench.simulated import sim_spec
+from benchctl.bench.tunnel import SimTunnel, Tunnel
 from benchctl.plan import Limit, Limits, Plan, SettleSpec
 from benchctl.samples import LoadCellSample
-from benchctl.simulated import sim_spec
-from benchctl.store import RunStore
-from benchctl.tunnel import SimTunnel, Tunnel
+from benchctl.store.write import RunStore
 from hw_sim.bench import SimBench
 from models.atmosphere import G0
 

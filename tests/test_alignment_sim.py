@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchctl.devices.daq import DaqBoard
+from benchctl.bench.devices.daq import DaqBoard
 from hw_sim.bench import SimConfig
 from tests.conftest import collect, of
 

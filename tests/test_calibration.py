@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchctl.calibration import (
+from benchctl.bench.calibration import (
     BenchCalibration,
     datasheet_cell,
     scale_from_load,

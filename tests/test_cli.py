@@ -125,7 +125,7 @@ def test_demo_runs_end_to_end(tmp_path) -> None:
     assert r.returncode == 0, r.stderr
     assert "completed, 2 steady points" in r.stdout and str(db) in r.stdout
     assert png.stat().st_size > 20_000
-    from benchctl.store import RunStore
+    from benchctl.store.write import RunStore
 
     with RunStore(db) as store:
         pts = store.points(1)

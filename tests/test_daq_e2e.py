@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import serial
 
-from benchctl.calibration import BenchCalibration, scale_from_load
-from benchctl.devices.daq import DaqBoard
+from benchctl.bench.calibration import BenchCalibration, scale_from_load
+from benchctl.bench.devices.daq import DaqBoard
+from benchctl.bench.hardware import tare_daq
 from benchctl.errors import DeviceError
-from benchctl.hardware import tare_daq
 from benchctl.protocols.bdaq import command
 from benchctl.samples import BoardMessage
 from hw_sim.bench import SimBench

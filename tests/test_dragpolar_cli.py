@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from benchctl.commands.flight_dragpolar import add_dragpolar_parsers
+from benchctl.cli.flight.dragpolar import add_dragpolar_parsers
 from benchctl.errors import BenchctlError
 from hw_sim.fighter import FighterConfig, simulate
 from hw_sim.fighter.output import write

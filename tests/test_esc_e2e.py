@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from benchctl.devices.dronecan import DroneCanEsc
-from benchctl.devices.kiss import KissTelemetry
+from benchctl.bench.devices.dronecan import DroneCanEsc
+from benchctl.bench.devices.kiss import KissTelemetry
 from benchctl.errors import DeviceError
 from hw_sim.bench import SimBench, SimConfig
 from tests.conftest import collect, of

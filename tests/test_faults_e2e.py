@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchctl.devices.daq import DaqBoard
-from benchctl.devices.kiss import KissTelemetry
-from benchctl.hardware import tare_daq
+from benchctl.bench.devices.daq import DaqBoard
+from benchctl.bench.devices.kiss import KissTelemetry
+from benchctl.bench.hardware import tare_daq
 from benchctl.samples import LinkEvent
 from hw_sim.bench import SimBench
 from hw_sim.faults import Fault

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from benchctl.errors import BenchctlError
-from benchctl.importers.thrust_stand import (
+from benchctl.io.thrust_stand import (
     COLUMNS,
     G0,
     LBF_N,

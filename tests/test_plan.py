@@ -19,8 +19,8 @@ from benchctl.plan import (
     check_plan,
     format_dry_run,
     load_plan,
+    predict_point,
 )
-from benchctl.plan_check import predict_point
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "benchctl" / "examples"
 MOTOR = {"kv_rpm_per_v": 1000.0, "r_ohm": 0.05, "i0_a": 0.8}

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchctl.fit_inputs import load_sources
+from benchctl.io.fit_inputs import load_sources
 from hw_sim.steady_points import steady_points
 from models.motor import DEFAULT_MOTOR
 from models.motor_fit import EscAssumption, fit_motor

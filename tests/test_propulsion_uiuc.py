@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from benchctl.errors import BenchctlError
-from benchctl.importers import list_uiuc_props, read_uiuc_file, read_uiuc_prop
+from benchctl.io import list_uiuc_props, read_uiuc_file, read_uiuc_prop
 from models.propulsion import (
     CoefficientTable,
     PropulsionModel,

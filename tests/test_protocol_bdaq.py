@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from benchctl.bench.timesync import Unwrapper
 from benchctl.protocols import bdaq
 from benchctl.protocols.bdaq import (
     Air,
@@ -48,7 +49,6 @@ from benchctl.protocols.nmea import (
     frame,
     unframe,
 )
-from benchctl.timesync import Unwrapper
 from hw_sim.daq_board import _host_body, _line
 
 DATA = Path(__file__).parent / "data"

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchctl.commands.flight_reconstruct import add_reconstruct_parser
+from benchctl.cli.flight.reconstruct import add_reconstruct_parser
 from benchctl.errors import BenchctlError
 from hw_sim.ballistic import ShotConfig, simulate_shot
 from hw_sim.ballistic.files import write_shot

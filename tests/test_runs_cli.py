@@ -15,7 +15,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchctl import store_read as rd
 from benchctl.samples import (
     AirSample,
     BoardMessage,
@@ -25,7 +24,8 @@ from benchctl.samples import (
     PowerSample,
     RpmSample,
 )
-from benchctl.store import RunStore
+from benchctl.store import read as rd
+from benchctl.store.write import RunStore
 
 META = {"plan": "sweep-10x7", "prop": {"name": "APC 10x7E", "diameter_m": 0.254},
         "motor": "MN3110", "esc": "KISS 24A", "calibration": "cal-2024-05.json",

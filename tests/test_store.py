@@ -19,11 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchctl import __version__, store
+from benchctl import __version__
 from benchctl import samples as bs
-from benchctl import store_read as rd
 from benchctl.errors import BenchctlError
-from benchctl.store import RunStore
+from benchctl.store import read as rd
+from benchctl.store import write as store
+from benchctl.store.write import RunStore
 
 META = {"plan": {"name": "sweep-10x7", "steps": [1100, 1300, 1500]},
         "prop": {"name": "APC 10x7E", "diameter_m": 0.254}, "motor": "T-Motor MN3110",
@@ -397,7 +398,7 @@ def test_a_store_missing_a_new_sample_field_is_extended(db: Path) -> None:
 KILL_CHILD = r"""
 import sys, time
 from benchctl.samples import LoadCellSample
-from benchctl.store import RunStore
+from benchctl.store.write import RunStore
 store = RunStore(sys.argv[1])
 run = store.start_run({"plan": "sigkill", "prop": {"name": "test", "diameter_m": 0.2}})
 print(run, flush=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from benchctl.store import RunStore
+from benchctl.store.write import RunStore
 from hw_sim.sensors import THRUST_CELL, TORQUE_CELL
 from tests.test_cli import bc, one_line_error
 
@@ -95,9 +95,14 @@ def test_sweep_on_the_simulator_then_runs(tmp_path: Path) -> None:
     assert listed[0]["status"] == "completed" and listed[0]["n_points"] == 2
 
 
-def _wait_for_samples(db: Path, n: int, timeout: float = 30.0) -> None:
+def _wait_for_samples(db: Path, n: int, proc: subprocess.Popen, timeout: float = 90.0) -> None:
+    """Until the store holds ``n`` load-cell rows; fails at once, with the sweep's stderr, if
+    the sweep ended first (the timeout is generous: a start on a loaded machine is slow)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
+        if proc.poll() is not None:
+            raise AssertionError(f"the sweep ended ({proc.returncode}) before storing {n} "
+                                 f"samples: {proc.stderr.read() if proc.stderr else ''}")
         try:
             with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1) as c:
                 if c.execute("SELECT count(*) FROM samples_lc").fetchone()[0] >= n:
@@ -116,7 +121,7 @@ def _start_sweep(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
                             stderr=subprocess.PIPE, text=True,
                             # a runner started with `&` ignores SIGINT, and so would the child
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    _wait_for_samples(db, 3000)
+    _wait_for_samples(db, 3000, proc)
     return proc, db
 
 

@@ -12,8 +12,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from benchctl.bench.tunnel import OperatorTunnel
 from benchctl.plan import Limit, Limits
-from benchctl.tunnel import OperatorTunnel
 from hw_sim.bench import SimBench, SimConfig
 from hw_sim.faults import Fault
 from tests.sweep_bench import Bench, close_bench, open_bench, small_plan

@@ -1,4 +1,4 @@
-"""Tests for benchctl.timesync on synthetic, seeded board/host streams."""
+"""Tests for benchctl.bench.timesync on synthetic, seeded board/host streams."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from benchctl.timesync import ClockSync, Unwrapper, fit_clock
+from benchctl.bench.timesync import ClockSync, Unwrapper, fit_clock
 
 WRAP = 2**32
 

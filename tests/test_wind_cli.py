@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from benchctl.cli import EXIT_BAD_INPUT, main
-from benchctl.commands.flight_wind import add_wind_parser
+from benchctl.cli.flight.wind import add_wind_parser
 from estimation.logs import write_csv
 from hw_sim.flight import Phase, Plan, ThermalSpec, WindSpec, aircraft_toml, simulate
 

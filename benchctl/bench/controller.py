@@ -1,0 +1,350 @@
+"""The sweep controller: runs a :class:`~benchctl.plan.Plan` on a bench, safely, recording all.
+
+One control loop (the calling thread, a tick every ``tick_s`` = 10 ms) drains the
+acquisition, stores every sample, checks the limits and watchdogs, sends the host heartbeat
+(and the DroneCAN throttle), slews the throttle, and moves through the phases of each step:
+
+    tunnel -> slew -> settle (fixed, or until steady) -> dwell (averaging) -> point
+
+Whatever ends the run (a trip, Ctrl-C, an exception, a lost device) the ``finally`` path
+commands idle and disarm first, then stores what is left. A trip idles the ESC from inside
+the tick that detected it, before anything else happens.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.gcpause import quiet_gc, responsive_threads
+from benchctl.bench.hardware import Devices
+from benchctl.bench.safety import SafetyMonitor, Trip
+from benchctl.bench.steady import Window, average_point, steady_state
+from benchctl.bench.tunnel import AirspeedWait, Tunnel
+from benchctl.errors import BenchctlError, DeviceDisconnected
+from benchctl.plan import Plan, Step
+from benchctl.samples import Sample
+from benchctl.store.write import RunStore
+
+HEARTBEAT_S = 0.05
+IDLE_US = 1000
+
+
+class Tripped(Exception):
+    """Raised inside the loop once the ESC has been idled because of ``trip``."""
+
+    def __init__(self, trip: Trip) -> None:
+        super().__init__(trip.detail)
+        self.trip = trip
+
+
+@dataclass
+class Progress:
+    """What the CLI shows: where the sweep is and the latest readings."""
+
+    step: int = 0
+    n_steps: int = 0
+    phase: str = "start"
+    airspeed_setpoint: float = 0.0
+    pulse_us: float = IDLE_US
+    points_done: int = 0
+    elapsed_s: float = 0.0
+    readings: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class SweepResult:
+    run_id: int
+    status: str  # completed | tripped | aborted | failed
+    points: list[dict]
+    trip: Trip | None
+    idle_commanded_t: float | None
+    settle_s: list[float]
+
+
+class SweepController:
+    """Run ``plan`` on ``devices`` (open, with ``acq`` started), storing into ``store``."""
+
+    def __init__(
+        self,
+        plan: Plan,
+        devices: Devices,
+        acq: Acquisition,
+        store: RunStore,
+        tunnel: Tunnel,
+        metadata: dict | None = None,
+        on_progress: Callable[[Progress], None] | None = None,
+        tick_s: float = 0.01,
+    ) -> None:
+        if devices.daq is None and devices.can is None:
+            raise BenchctlError("a sweep needs a throttle output: the DAQ board or a DroneCAN ESC")
+        self.plan = plan
+        self.devices = devices
+        self.acq = acq
+        self.store = store
+        self.tunnel = tunnel
+        self.metadata = metadata or {}
+        self.on_progress = on_progress
+        self.tick_s = tick_s
+        self.use_can = devices.daq is None or plan.esc.get("command") == "dronecan"
+        self.progress = Progress(n_steps=sum(1 for _ in plan.steps()))
+        self.run_id = -1
+        self._pulse = float(IDLE_US)
+        self._last_hb = 0.0
+        self._t0 = 0.0
+        self._safety: SafetyMonitor | None = None
+        self._sink: list[Sample] | None = None
+        self._rpm = Window(plan.settle.window_s)
+        self._thrust = Window(plan.settle.window_s)
+        self._air: AirspeedWait | None = None
+        self._idle_t: float | None = None
+        self.zero_shift: dict | None = None
+
+    # ---- the loop -----------------------------------------------------------------------
+    def _tick(self) -> float:
+        """One control tick; returns the time. Raises :class:`Tripped` after idling."""
+        batch = self.acq.drain(timeout=self.tick_s)
+        now = time.monotonic()
+        if batch:
+            self.store.add_samples(self.run_id, batch)
+            if self._sink is not None:
+                self._sink.extend(batch)
+            for s in batch:
+                if s.kind == "lc":
+                    self._thrust.add(s.t, s.thrust_n)
+                elif s.kind == "rpm":
+                    self._rpm.add(s.t, s.rpm)
+                elif s.kind == "air" and self._air is not None:
+                    self._air.add(s.t, s.airspeed_m_s)
+        safety = self._safety
+        trip = safety.update(batch) if batch else None
+        trip = trip or safety.watchdog(now)
+        if trip is None and self.acq.errors:
+            name, exc = next(iter(self.acq.errors.items()))
+            trip = Trip("link", now, f"reader {name} failed: {exc!r}", values=dict(safety.latest))
+        if trip is not None:
+            self._idle_now()
+            raise Tripped(trip)
+        if now - self._last_hb >= HEARTBEAT_S:
+            self._last_hb = now
+            if self.devices.daq is not None:
+                self._send(self.devices.daq.heartbeat)
+            if self.use_can and self.devices.can is not None:
+                self._send(self.devices.can.send_throttle, (self._pulse - IDLE_US) / 1000.0)
+        self.progress.readings = safety.latest
+        self.progress.elapsed_s = now - self._t0
+        if self.on_progress is not None:
+            self.on_progress(self.progress)
+        return now
+
+    def _send(self, command: Callable[..., None], *args: object) -> None:
+        """A command to a device; a device that has gone away is a trip, not a crash."""
+        try:
+            command(*args)
+        except DeviceDisconnected as exc:
+            self._idle_now()
+            raise Tripped(Trip("link", time.monotonic(), str(exc),
+                               values=dict(self._safety.latest))) from None
+
+    def _command(self, pulse_us: float) -> None:
+        self._pulse = pulse_us
+        if self.use_can:
+            if self.devices.can is not None:
+                self._send(self.devices.can.send_throttle, (pulse_us - IDLE_US) / 1000.0)
+        elif self.devices.daq is not None:
+            self._send(self.devices.daq.set_pulse, int(round(pulse_us)))
+
+    def _idle_now(self) -> None:
+        if self._idle_t is None:
+            self._pulse = IDLE_US
+            failures = self.devices.safe_idle()
+            self._idle_t = time.monotonic()
+            self.store.add_event(self.run_id, self._idle_t, "idle",
+                                 {"failures": failures} if failures else None)
+
+    def _record_idle_confirmation(self, timeout_s: float = 0.3) -> None:
+        """Store what is still arriving until the board confirms idle (OUT 1000 us,
+        disarmed), so the record ends with the confirmation; at most ``timeout_s``."""
+        end = time.monotonic() + timeout_s
+        while True:
+            batch = self.acq.drain(timeout=0.02)
+            self.store.add_samples(self.run_id, batch)
+            if self.devices.daq is None or time.monotonic() > end or any(
+                    s.kind == "out" and s.pulse_us == IDLE_US and not s.armed for s in batch):
+                return
+
+    def _event(self, event: str, step: int | None = None, **detail: object) -> None:
+        self.store.add_event(self.run_id, time.monotonic(), event, detail or None, step)
+
+    # ---- phases -------------------------------------------------------------------------
+    def _tunnel(self, airspeed: float, index: int | None) -> None:
+        tun = self.plan.tunnel
+        self.progress.airspeed_setpoint = airspeed
+        self._event("tunnel", index, setpoint_m_s=airspeed,
+                    action=self.tunnel.request(airspeed))
+        self._air = AirspeedWait(airspeed, tun["tolerance_m_s"], tun["steady_s"])
+        start = time.monotonic()
+        self.progress.phase = "tunnel"
+        while True:
+            now = self._tick()
+            if self._air.arrived(now):
+                self._event("tunnel_steady", index, waited_s=now - start)
+                return
+            timeout = self.tunnel.timeout_s
+            if timeout is not None and now - start > timeout:
+                self._idle_now()
+                raise Tripped(Trip("tunnel", now, f"tunnel did not reach {airspeed:g} m/s "
+                                   f"within {timeout:g} s", values=dict(self._safety.latest)))
+
+    def _slew(self, target: float, rate: float) -> None:
+        self.progress.phase = "slew"
+        last = time.monotonic()
+        while self._pulse != target:
+            now = self._tick()
+            dp = rate * (now - last)
+            last = now
+            p = self._pulse
+            self._command(min(p + dp, target) if target > p else max(p - dp, target))
+
+    def _wait(self, seconds: float) -> float:
+        end = time.monotonic() + seconds
+        now = time.monotonic()
+        while now < end:
+            now = self._tick()
+        return now
+
+    def _settle(self, step: Step) -> tuple[float, bool]:
+        spec = step.settle
+        self.progress.phase = "settle"
+        start = time.monotonic()
+        self._rpm.clear()
+        self._thrust.clear()
+        now = self._wait(spec.fixed_s)
+        if spec.mode == "fixed":
+            return now - start, True
+        while now - start < spec.max_s:
+            st = steady_state(self._rpm, self._thrust, now, spec.rpm_tol, spec.thrust_tol_n)
+            if st.steady:
+                return now - start, True
+            now = self._tick()
+        return now - start, False
+
+    def _collect(self, seconds: float) -> tuple[list[Sample], float, float]:
+        """Keep control for ``seconds`` and return the samples of that window with its
+        start and end time."""
+        self._sink = []
+        try:
+            t0 = time.monotonic()
+            t1 = self._wait(seconds)
+        finally:
+            samples, self._sink = self._sink, None
+        return [s for s in samples if t0 <= s.t <= t1], t0, t1
+
+    def _step(self, step: Step, points: list[dict], settles: list[float]) -> None:
+        self.progress.step = step.index
+        self.progress.airspeed_setpoint = step.airspeed_m_s
+        self._event("step_start", step.index, airspeed_m_s=step.airspeed_m_s,
+                    pulse_us=step.pulse_us, kind=step.kind)
+        if self._air is None or self._air.setpoint != step.airspeed_m_s:
+            self._tunnel(step.airspeed_m_s, step.index)
+        self._slew(float(step.pulse_us), step.slew_us_per_s)
+        settle_s, steady = self._settle(step)
+        self._event("steady" if steady else "not_steady", step.index, settle_s=settle_s)
+        if step.kind != "point":
+            self._wait(step.dwell_s)
+            return
+        settles.append(settle_s)
+        self.progress.phase = "dwell"
+        samples, t_start, t_end = self._collect(step.dwell_s)
+        point = average_point(samples, step.pulse_us, self.plan.prop_diameter_m)
+        point.update(step=step.index, t_start=t_start, t_end=t_end,
+                     settle_s=settle_s, steady=steady, airspeed_setpoint_m_s=step.airspeed_m_s)
+        self.store.add_point(self.run_id, point)
+        points.append(point)
+        self.progress.points_done += 1
+
+    def _zero_check(self) -> None:
+        """After the sweep: tunnel off, rotor stopped, then the cells should read zero again.
+
+        The shift from the tare is recorded (event ``zero_check``); a drifting load cell
+        shows here. ``ok`` is False beyond 3 x the settle thrust tolerance."""
+        if self._air is None or self._air.setpoint != 0.0:
+            self._tunnel(0.0, None)
+        self.progress.phase = "zero"
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and self._safety.latest.get("rpm", 0.0) > 30.0:
+            self._tick()
+        lc = [s for s in self._collect(0.5)[0] if s.kind == "lc"]
+        if not lc:
+            return
+        thrust = sum(s.thrust_n for s in lc) / len(lc)
+        torque = sum(s.torque_nm for s in lc) / len(lc)
+        ok = abs(thrust) <= 3 * self.plan.settle.thrust_tol_n
+        self._event("zero_check", None, thrust_n=thrust, torque_nm=torque, ok=ok)
+        self.zero_shift = {"thrust_n": thrust, "torque_nm": torque, "ok": ok}
+
+    # ---- public -------------------------------------------------------------------------
+    def run(self) -> SweepResult:
+        """Execute the plan; always ends with the ESC idle and disarmed."""
+        with quiet_gc() as gc_meter, responsive_threads():
+            result = self._run(gc_meter)
+        return result
+
+    def _run(self, gc_meter) -> SweepResult:
+        meta = {
+            "plan": {"name": self.plan.name, **self.plan.to_dict()},
+            "prop": {"name": self.plan.prop_name, "diameter_m": self.plan.prop_diameter_m},
+            "motor": self.plan.motor, "esc": self.plan.esc,
+            "air_density_source": "pitot board: static pressure and temperature, ideal gas",
+            **self.metadata,
+        }
+        if self.devices.daq is not None:
+            meta["calibration"] = self.devices.daq.calibration.to_dict()
+            if self.devices.daq.hello is not None:
+                meta["daq_board"] = dataclasses.asdict(self.devices.daq.hello)
+        self.run_id = self.store.start_run(meta)
+        # what arrived before the run is stored with it, but not judged: the limits and
+        # watchdogs start now
+        self.store.add_samples(self.run_id, self.acq.drain())
+        self._t0 = time.monotonic()
+        self._safety = SafetyMonitor(self.plan.limits, self._t0)
+        points: list[dict] = []
+        settles: list[float] = []
+        status, trip = "completed", None
+        try:
+            if self.devices.daq is not None:
+                self._send(self.devices.daq.arm)
+            self._safety.armed_expected = True
+            self._event("armed")
+            for step in self.plan.steps():
+                self._step(step, points, settles)
+            self._slew(float(IDLE_US), self.plan.slew_us_per_s)
+            self._zero_check()
+        except Tripped as exc:
+            status, trip = "tripped", exc.trip
+        except KeyboardInterrupt:
+            status = "aborted"
+            trip = Trip("interrupt", time.monotonic(), "interrupted by the operator (Ctrl-C)")
+        except Exception as exc:
+            status = "failed"
+            trip = Trip("exception", time.monotonic(), f"{type(exc).__name__}: {exc}")
+            raise
+        finally:
+            self._idle_now()
+            if self._safety is not None:
+                self._safety.armed_expected = False
+            if trip is not None:
+                self.store.add_event(self.run_id, trip.t, "trip", trip.to_dict())
+            self._record_idle_confirmation()
+            self.store.finish_run(self.run_id, status, {
+                "points": len(points), "trip": trip.to_dict() if trip else None,
+                "idle_commanded_t": self._idle_t, "zero_check": self.zero_shift,
+                "longest_silence_s": self._safety.longest_silence_s if self._safety else None,
+                "gc": {"longest_pause_s": gc_meter.longest_s,
+                       "collections": gc_meter.collections},
+                "lost": {d.name: d.stats.lost for d in self.devices.all},
+                "bad": {d.name: d.stats.frames_bad for d in self.devices.all}})
+        return SweepResult(self.run_id, status, points, trip, self._idle_t, settles)

@@ -1,0 +1,74 @@
+"""Start the simulated bench for ``--sim`` commands and describe it as a :class:`BenchSpec`."""
+
+from __future__ import annotations
+
+import argparse
+
+from benchctl.bench.calibration import BenchCalibration
+from benchctl.bench.hardware import BenchSpec
+from benchctl.errors import BenchctlError
+from hw_sim.bench import SimBench, SimConfig
+from hw_sim.clock import BoardClock
+from hw_sim.daq_board import DaqConfig
+from hw_sim.faults import Fault
+
+
+def add_sim_options(p: argparse.ArgumentParser) -> None:
+    """Options that shape the simulated bench."""
+    g = p.add_argument_group("simulator")
+    g.add_argument("--seed", type=int, default=0, help="random seed of the simulator (0)")
+    g.add_argument("--drift-ppm", type=float, default=40.0,
+                   help="DAQ board crystal error in ppm (40)")
+    g.add_argument("--clock-start-us", type=int, default=4_290_000_000,
+                   help="DAQ board clock at power-up; the default wraps after ~5 s")
+    g.add_argument("--latency-ms", type=float, default=0.0,
+                   help="extra random USB latency, uniform 0..X ms (0)")
+    g.add_argument("--throttle-source", choices=("pwm", "dronecan"), default="pwm",
+                   help="what the simulated ESC obeys: the DAQ's PWM output or DroneCAN")
+    g.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="inject a fault: KIND[:DEVICE][:key=value,...], e.g. "
+                   "garble:daq:rate=0.01 or stall:kiss:start=2,duration=1 (repeatable)")
+
+
+def parse_fault(spec: str) -> Fault:
+    """``KIND[:DEVICE][:key=value,...]`` -> :class:`Fault`; keys start, duration, rate,
+    sensor, drift."""
+    parts = spec.split(":")
+    kw: dict[str, object] = {"kind": parts[0]}
+    if len(parts) > 1 and parts[1]:
+        kw["device"] = parts[1]
+    keys = {"start": "start_s", "duration": "duration_s", "rate": "rate", "sensor": "sensor",
+            "drift": "drift_per_s"}
+    for item in (parts[2].split(",") if len(parts) > 2 and parts[2] else []):
+        k, _, v = item.partition("=")
+        if k not in keys:
+            raise BenchctlError(f"--fault {spec!r}: unknown key {k!r} (use {', '.join(keys)})")
+        try:
+            kw[keys[k]] = v if k == "sensor" else float(v)
+        except ValueError:
+            raise BenchctlError(f"--fault {spec!r}: {k} must be a number, got {v!r}") from None
+    try:
+        return Fault(**kw)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise BenchctlError(f"--fault {spec!r}: {exc}") from None
+
+
+def start_sim(args: argparse.Namespace) -> SimBench:
+    """A running :class:`SimBench` built from the ``--seed``/``--drift-ppm``/... options."""
+    faults = [parse_fault(s) for s in args.fault]
+    clock = BoardClock(args.clock_start_us % (1 << 32), args.drift_ppm)
+    cfg = SimConfig(
+        daq=DaqConfig(clock=clock), seed=args.seed, latency_max_s=args.latency_ms * 1e-3,
+        throttle_source=args.throttle_source, faults=faults,
+    )
+    return SimBench(cfg).start()
+
+
+def sim_spec(sim: SimBench, calibration: BenchCalibration | None = None) -> BenchSpec:
+    """The in-process simulated bench as a :class:`BenchSpec` (CAN on the virtual bus)."""
+    p = sim.ports
+    return BenchSpec(
+        daq_port=p.daq, kiss_port=p.kiss, can_interface="virtual" if p.can_channel else None,
+        can_channel=p.can_channel, calibration=calibration,
+        motor_poles=sim.physics.config.motor_poles,
+    )

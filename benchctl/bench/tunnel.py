@@ -1,0 +1,71 @@
+"""The wind tunnel: who sets the airspeed, and how the controller knows it is there.
+
+In simulation the controller sets the tunnel itself (:class:`SimTunnel`); on a real bench it
+asks the operator (:class:`OperatorTunnel`). Either way the sweep continues only when the
+measured pitot airspeed is steady at the set point: the mean over the last ``steady_s`` is
+within ``tolerance_m_s`` of it and the two half-window means differ by less than half the
+tolerance (:mod:`benchctl.bench.steady`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+from benchctl.bench.steady import Window
+
+
+class Tunnel(ABC):
+    """Where the tunnel airspeed set point goes."""
+
+    #: give up waiting for the airspeed after this long (None: wait for the operator)
+    timeout_s: float | None = 60.0
+
+    @abstractmethod
+    def request(self, airspeed_m_s: float) -> str:
+        """Ask for ``airspeed_m_s``; returns what was done (recorded as an event)."""
+
+
+class SimTunnel(Tunnel):
+    """The simulator's tunnel obeys the controller."""
+
+    def __init__(self, set_airspeed: Callable[[float], None]) -> None:
+        self._set = set_airspeed
+
+    def request(self, airspeed_m_s: float) -> str:
+        self._set(airspeed_m_s)
+        return f"tunnel set to {airspeed_m_s:g} m/s"
+
+
+class OperatorTunnel(Tunnel):
+    """A person sets the tunnel; ``tell`` shows them the request (stderr by default)."""
+
+    timeout_s = None
+
+    def __init__(self, tell: Callable[[str], None]) -> None:
+        self._tell = tell
+
+    def request(self, airspeed_m_s: float) -> str:
+        msg = (f"OPERATOR: set the tunnel to {airspeed_m_s:g} m/s; the sweep continues when "
+               "the pitot reads it steady (Ctrl-C aborts, throttle to idle)")
+        self._tell(msg)
+        return f"operator asked for {airspeed_m_s:g} m/s"
+
+
+class AirspeedWait:
+    """Decides when the measured airspeed has arrived at the set point."""
+
+    def __init__(self, setpoint_m_s: float, tolerance_m_s: float, steady_s: float) -> None:
+        self.setpoint = setpoint_m_s
+        self.tolerance = tolerance_m_s
+        self.window = Window(steady_s)
+
+    def add(self, t: float, airspeed_m_s: float) -> None:
+        self.window.add(t, airspeed_m_s)
+
+    def arrived(self, now: float) -> bool:
+        h = self.window.half_means(now)
+        if h is None or h[2] < 0.9:
+            return False
+        mean = 0.5 * (h[0] + h[1])
+        return abs(mean - self.setpoint) <= self.tolerance and abs(h[1] - h[0]) < self.tolerance / 2

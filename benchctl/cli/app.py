@@ -1,0 +1,70 @@
+"""The ``benchctl`` command line: a thin layer over the Python API.
+
+Every subcommand has ``--help``; bad input ends with one line on stderr naming the file,
+field or port, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from benchctl import __version__
+from benchctl.cli import (
+    calibrate,
+    demo,
+    fit,
+    flight,
+    monitor,
+    operating_point,
+    runs,
+    sim,
+    sweep,
+)
+from benchctl.errors import BenchctlError
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="benchctl",
+        description="Propeller/motor wind-tunnel bench: drive, record, model. "
+        "Try `benchctl demo`.",
+    )
+    p.add_argument("--version", action="version", version=f"benchctl {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           parser_class=_Parser)
+    for mod in (demo, sweep, monitor, runs, calibrate, fit, operating_point, flight, sim):
+        mod.add_parser(sub)
+    return p
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    # SIGTERM takes the same path as Ctrl-C: every finally runs, the ESC ends idle/disarmed
+    signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return int(args.func(args) or 0)
+    except BenchctlError as exc:
+        print(f"benchctl {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

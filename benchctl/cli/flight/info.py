@@ -1,0 +1,236 @@
+"""``benchctl flight info LOG``: what a flight log holds, its phases, and a plot of them."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchctl.cli.flight.common import options_from, read_log
+from benchctl.errors import BenchctlError
+from benchctl.plots.figfile import save_figure
+
+INFO_HELP = "what a flight log holds: duration, sample rates, columns, sources, phases found"
+GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("imu", ("gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")),
+    ("attitude", ("roll", "pitch", "yaw")),
+    ("gps", ("vn", "ve", "vd", "lat_deg", "lon_deg", "alt_m")),
+    ("air data", ("airspeed_m_s", "aoa", "baro_alt_m", "static_pressure_pa", "air_temp_k")),
+    ("power", ("voltage_v", "current_a", "rpm", "throttle")),
+)
+COLOURS = {"glide": "tab:blue", "cruise": "tab:green", "turn": "tab:orange"}
+
+
+def add_info_parser(fs: argparse._SubParsersAction) -> None:
+    """``benchctl flight info``."""
+    i = fs.add_parser("info", help=INFO_HELP, description=INFO_HELP + ". Phases: airborne "
+                      "(takeoff to landing), steady glides, level cruise, turns.")
+    i.add_argument("log", metavar="LOG", help="flight log file")
+    i.add_argument("--format", metavar="F", help="log format (default: recognised by content)")
+    i.add_argument("--plot", metavar="PNG", help="plot altitude, airspeed and ground track "
+                   "with the phases marked, e.g. flight.png")
+    i.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="segmentation threshold (a SegmentOptions field, e.g. "
+                   "bank_limit_rad=0.3); repeatable")
+    i.add_argument("--json", action="store_true", help="print only JSON")
+    i.set_defaults(func=run_info)
+
+
+def column_rates(log: pd.DataFrame) -> dict[str, dict[str, Any]]:
+    """Each canonical column present: its group, finite samples ``n``, nominal rate
+    ``rate_hz`` = 1 / median interval between its samples, and ``mean_rate_hz`` =
+    (n - 1) / (last - first sample time), lower where samples were lost."""
+    t = np.asarray(log.index, dtype=np.float64)
+    out: dict[str, dict[str, Any]] = {}
+    for group, cols in GROUPS:
+        for c in cols:
+            if c not in log.columns:
+                continue
+            ok = np.isfinite(pd.to_numeric(log[c], errors="coerce").to_numpy(dtype=float))
+            n = int(ok.sum())
+            if n == 0:
+                continue
+            dt = np.diff(t[ok])
+            rate = 1.0 / float(np.median(dt)) if dt.size else math.nan
+            mean = dt.size / float(dt.sum()) if dt.size else math.nan
+            out[c] = {"group": group, "n": n, "rate_hz": rate, "mean_rate_hz": mean}
+    return out
+
+
+def _clean(value: Any) -> Any:
+    """JSON-ready copy: NaN -> None, numpy scalars and arrays -> Python, frames -> records."""
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if isinstance(value, pd.DataFrame):
+        return _clean(value.to_dict(orient="records"))
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray | pd.Series):
+        return [_clean(v) for v in list(value)]
+    if value is None or isinstance(value, str | int | bool):
+        return value
+    return str(value)
+
+
+def summary(path: str, log: pd.DataFrame, seg) -> dict[str, Any]:
+    """The JSON of ``benchctl flight info --json``."""
+    t = np.asarray(log.index, dtype=np.float64)
+    canonical = {c for _, cols in GROUPS for c in cols}
+    return _clean({
+        "path": path,
+        "format": log.attrs.get("format"),
+        "rows": len(log),
+        "t_start_s": float(t[0]) if t.size else None,
+        "t_end_s": float(t[-1]) if t.size else None,
+        "duration_s": float(t[-1] - t[0]) if t.size else None,
+        "columns": column_rates(log),
+        "other_columns": [str(c) for c in log.columns if c not in canonical],
+        "sources": log.attrs.get("sources"),
+        "missing": log.attrs.get("missing"),
+        "gaps": log.attrs.get("gaps"),
+        "segmentation": seg.to_dict(),
+    })
+
+
+def _fmt(x: Any, spec: str) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
+        format(x, spec)
+
+
+def _print_text(info: dict[str, Any], seg) -> None:
+    print(f"log       {info['path']} ({info['format'] or 'unknown format'}), "
+          f"{info['rows']} rows")
+    print(f"time      {_fmt(info['t_start_s'], '.2f')} .. {_fmt(info['t_end_s'], '.2f')} s "
+          f"({_fmt(info['duration_s'], '.1f')} s)")
+    print("columns   (rate: 1 / median sample interval; the mean rate where 2 % lower)")
+    by_group: dict[tuple[str, str, str], list[str]] = {}
+    for c, d in info["columns"].items():
+        rate, mean = d["rate_hz"], d["mean_rate_hz"]
+        lost = rate is not None and mean is not None and mean < 0.98 * rate
+        by_group.setdefault((d["group"], _fmt(rate, "6.1f"),
+                             f" (mean {mean:.2f})" if lost else ""), []).append(c)
+    for (group, rate, mean), cols in by_group.items():
+        print(f"  {group:<9} {rate} Hz{mean}  {' '.join(cols)}")
+    if info["other_columns"]:
+        print(f"  other     {' '.join(info['other_columns'])}")
+    for title, items, sep in (("sources", info["sources"], " <- "),
+                              ("missing", info["missing"], ": ")):
+        if items:
+            print(title)
+            pairs = items.items() if isinstance(items, dict) else ((str(i), "") for i in items)
+            for k, v in pairs:
+                print(f"  {k}{sep if v else ''}{v}")
+    gaps = info["gaps"] or []
+    if gaps:
+        print(f"gaps      {len(gaps)}" + (" (the first 8)" if len(gaps) > 8 else ""))
+        for g in gaps[:8]:
+            if isinstance(g, dict):
+                print(f"  {g.get('kind', '')} {g.get('column') or 'time base'} "
+                      f"{_fmt(g.get('start_s'), '.2f')} .. {_fmt(g.get('end_s'), '.2f')} s"
+                      + (f": {g['detail']}" if g.get("detail") else ""))
+            else:
+                print(f"  {g}")
+    frame = seg.to_frame()
+    if frame.empty:
+        print("phases    none found (no airborne segment)")
+    else:
+        print("phases")
+        print(f"  {'kind':<8} {'start_s':>8} {'end_s':>8} {'dur_s':>6} {'V_m_s':>6} "
+              f"{'Vstd':>5} {'alpha_deg':>9} {'bank_deg':>8} {'climb_m_s':>9} {'dh_m':>6} "
+              f"{'circles':>7}")
+        for r in frame.itertuples():
+            print(f"  {r.kind:<8} {r.t_start_s:8.1f} {r.t_end_s:8.1f} {r.duration_s:6.1f} "
+                  f"{_fmt(r.mean_airspeed_m_s, '6.1f')} {_fmt(r.airspeed_std_m_s, '5.2f')} "
+                  f"{_fmt(math.degrees(r.mean_alpha_rad), '9.1f')} "
+                  f"{_fmt(math.degrees(r.mean_bank_rad), '8.1f')} "
+                  f"{_fmt(r.mean_climb_rate_m_s, '9.2f')} {_fmt(r.altitude_change_m, '6.1f')} "
+                  f"{_fmt(r.heading_change_rad / (2 * math.pi), '7.2f')}")
+        counts = frame["kind"].value_counts()
+        print("  found: " + ", ".join(f"{counts.get(k, 0)} {k}"
+                                      for k in ("airborne", "glide", "cruise", "turn")))
+    for note in seg.notes:
+        print(f"note: {note}")
+
+
+def plot_flight(seg, path: str | Path, title: str = "") -> Path:
+    """Altitude and airspeed against time with the phases shaded by kind (airborne in grey),
+    and the ground track coloured by phase. matplotlib, Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    tr = seg.track
+    t = tr.index.to_numpy()
+    fig = plt.figure(figsize=(13, 7), layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1))
+    ax_alt = fig.add_subplot(grid[0, 0])
+    ax_v = fig.add_subplot(grid[1, 0], sharex=ax_alt)
+    ax_map = fig.add_subplot(grid[:, 1])
+    ax_alt.plot(t, tr["altitude_m"], lw=0.8, color="k")
+    ax_alt.set_ylabel(f"altitude (m, {seg.sources.get('altitude_m', 'not logged')})")
+    ax_v.plot(t, tr["airspeed_m_s"], lw=0.6, color="k", label="airspeed")
+    ax_v.plot(t, tr["ground_speed_m_s"], lw=0.6, color="tab:purple", alpha=0.6,
+              label="ground speed")
+    ax_v.set_ylabel("speed (m/s)")
+    ax_v.set_xlabel("time (s)")
+    for ax in (ax_alt, ax_v):
+        for p in seg.phases:
+            colour = COLOURS.get(p.kind, "0.85")
+            ax.axvspan(p.t_start_s, p.t_end_s, color=colour,
+                       alpha=0.35 if p.kind != "airborne" else 0.5, lw=0,
+                       zorder=0 if p.kind == "airborne" else 1)
+        ax.grid(alpha=0.3)
+    handles = [Patch(color="0.85", label="airborne")] + \
+        [Patch(color=c, alpha=0.5, label=k) for k, c in COLOURS.items()]
+    ax_alt.legend(handles=handles, loc="upper right", fontsize=8)
+    ax_v.legend(loc="upper right", fontsize=8)
+    east, north = tr["east_m"].to_numpy(), tr["north_m"].to_numpy()
+    if np.isfinite(east).any():
+        phase, air = tr["phase"].to_numpy(), tr["airborne"].to_numpy()
+        ax_map.plot(east[~air], north[~air], ".", ms=1, color="0.75", label="on the ground")
+        ax_map.plot(east[air & (phase == "")], north[air & (phase == "")], ".", ms=1.5,
+                    color="0.4", label="airborne, other")
+        for kind, colour in COLOURS.items():
+            m = phase == kind
+            ax_map.plot(east[m], north[m], ".", ms=2, color=colour, label=kind)
+        ax_map.set_aspect("equal", adjustable="datalim")
+        ax_map.legend(loc="best", fontsize=8, markerscale=4)
+    else:
+        ax_map.text(0.5, 0.5, "no lat_deg / lon_deg: no ground track", ha="center",
+                    transform=ax_map.transAxes)
+    ax_map.set_xlabel("east (m)")
+    ax_map.set_ylabel("north (m)")
+    ax_map.grid(alpha=0.3)
+    ax_alt.set_title(title)
+    return save_figure(fig, path)
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from estimation.phases import segment
+
+    options = options_from(args.set)
+    log = read_log(args.log, args.format)
+    try:
+        seg = segment(log, options)
+    except ValueError as exc:
+        raise BenchctlError(f"{args.log}: {exc}") from None
+    info = summary(args.log, log, seg)
+    if args.plot:
+        info["plot"] = str(plot_flight(seg, args.plot, title=Path(args.log).name))
+    if args.json:
+        print(json.dumps(info, allow_nan=False))
+        return 0
+    _print_text(info, seg)
+    if args.plot:
+        print(f"plot: {info['plot']}")
+    return 0

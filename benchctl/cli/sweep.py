@@ -1,0 +1,101 @@
+"""``benchctl sweep PLAN.toml``: run a sweep plan on the bench (or ``--sim``), recording all.
+
+``--dry-run`` prints the steps, the total time and every limit a step could break, and spins
+nothing. A plan with limit findings does not run without ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.controller import Progress as SweepProgress
+from benchctl.bench.controller import SweepController, SweepResult
+from benchctl.bench.simulated import add_sim_options
+from benchctl.bench.tunnel import OperatorTunnel, SimTunnel
+from benchctl.cli.bench_args import add_device_options, opened_bench
+from benchctl.errors import BenchctlError
+from benchctl.plan import Plan, check_plan, format_dry_run, load_plan
+from benchctl.store.write import RunStore
+
+HELP = "run a throttle x airspeed sweep plan, safely, recording every sample"
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help=HELP, description=HELP + ".")
+    p.add_argument("plan", help="the sweep plan (TOML), e.g. benchctl/examples/sweep_sim.toml")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the steps, total time and limit findings; spin nothing")
+    p.add_argument("--force", action="store_true", help="run a plan that has limit findings")
+    p.add_argument("--db", default="runs.db", help="run store (SQLite), default runs.db")
+    p.add_argument("--json", action="store_true", help="print only the result as JSON")
+    add_device_options(p)
+    add_sim_options(p)
+    p.set_defaults(func=run)
+
+
+def _line(pr: SweepProgress) -> str:
+    r = pr.readings
+    parts = [f"{pr.phase:7s}", f"V_set {pr.airspeed_setpoint:4.1f} m/s"]
+    for key, fmt in (("thrust_n", "T {:6.2f} N"), ("torque_nm", "Q {:6.3f} N*m"),
+                     ("rpm", "{:6.0f} rpm"), ("voltage_v", "{:5.2f} V"),
+                     ("current_a", "{:5.2f} A")):
+        if key in r:
+            parts.append(fmt.format(r[key]))
+    return "  ".join(parts)
+
+
+def execute(plan: Plan, args: argparse.Namespace, console: Console) -> SweepResult:
+    """Open the bench, run the plan with a progress bar, close everything."""
+    tare = args.tare or (args.sim and not args.calibration)
+    with opened_bench(args, tare) as (sim, devices), RunStore(args.db) as store, \
+            Acquisition(devices.all) as acq, Progress(
+                TextColumn("step"), MofNCompleteColumn(), BarColumn(), TimeRemainingColumn(),
+                TextColumn("{task.description}"), console=console) as bar:
+        tunnel = SimTunnel(sim.set_airspeed) if sim is not None else OperatorTunnel(
+            lambda m: console.print(f"[bold yellow]{m}[/]"))
+        n_steps = sum(1 for _ in plan.steps())
+        task = bar.add_task("", total=n_steps)
+
+        def show(pr: SweepProgress) -> None:
+            bar.update(task, completed=pr.step, description=_line(pr))
+
+        ctl = SweepController(plan, devices, acq, store, tunnel, {"simulated": sim is not None},
+                              show)
+        result = ctl.run()
+        if result.status == "completed":
+            bar.update(task, completed=n_steps)
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    plan = load_plan(args.plan)
+    findings = check_plan(plan)
+    if args.dry_run:
+        print(format_dry_run(plan, findings))
+        return 0
+    if findings and not args.force:
+        raise BenchctlError(
+            f"{plan.source}: {len(findings)} step(s) could break a limit, e.g. "
+            f"{findings[0].message}; see --dry-run, or --force to run anyway")
+    console = Console(file=sys.stderr if args.json else sys.stdout)
+    result = execute(plan, args, console)
+    summary = {"run_id": result.run_id, "status": result.status, "db": args.db,
+               "points": len(result.points),
+               "trip": result.trip.to_dict() if result.trip else None}
+    if args.json:
+        print(json.dumps(summary, default=str))
+    else:
+        console.print(f"run {result.run_id}: {result.status}, {len(result.points)} steady "
+                      f"points, stored in {args.db}", soft_wrap=True)
+        if result.trip is not None:
+            console.print(f"[red]stopped: {result.trip.reason}: {result.trip.detail}[/]",
+                          soft_wrap=True)
+        console.print(f"export: benchctl runs export {result.run_id} --db {args.db} "
+                      "--format csv", soft_wrap=True)
+    return 0 if result.status == "completed" else 1

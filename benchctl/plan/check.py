@@ -1,0 +1,128 @@
+"""The pre-run check of a sweep plan and its dry run: every limit a step could break, listed
+before anything spins:
+
+(a) each commanded value against its Quantity (pulse 1000..2000 us, airspeed 0..max);
+(b) the predicted steady operating point of every step (:mod:`benchctl.plan.preview`, when
+    the plan has motor and supply data) against the limits on current, voltage, thrust,
+    torque and rpm. It is a model estimate: the check reports, it does not refuse. ESC
+    temperature is not predicted (watched live only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from benchctl.plan.preview import predict_steps
+from benchctl.plan.validators import _g
+
+if TYPE_CHECKING:
+    from benchctl.plan.spec import Plan, Step
+
+
+@dataclass(frozen=True)
+class Finding:
+    """A limit that step ``step`` could break: ``predicted`` beyond ``limit`` (``bound`` is
+    'min' or 'max')."""
+
+    step: int
+    quantity: str
+    predicted: float
+    limit: float
+    bound: str
+    message: str
+
+
+def _where(step: Step) -> str:
+    return f"step {step.index} ({step.kind}, {_g(step.airspeed_m_s)} m/s, {step.pulse_us} us)"
+
+
+def check_plan(plan: Plan) -> list[Finding]:
+    """Every limit a step of ``plan`` could break, in step order (see the module docstring)."""
+    findings: list[Finding] = []
+    preds = predict_steps(plan)
+    for step in plan.steps():
+        for q, value in ((plan.throttle_quantity, step.pulse_us),
+                         (plan.airspeed_quantity, step.airspeed_m_s)):
+            if not q.minimum <= value <= q.maximum:
+                bound, lim = ("min", q.minimum) if value < q.minimum else ("max", q.maximum)
+                findings.append(Finding(step.index, q.name, float(value), lim, bound,
+                                        f"{_where(step)}: commanded {q.name} {_g(value)} {q.unit}"
+                                        f" beyond {bound} {_g(lim)} {q.unit}"))
+        op = preds.get(step.index)
+        if op is None:
+            continue
+        for lim in plan.limits.limits:
+            if lim.quantity == "esc_temperature_k":
+                continue
+            value = getattr(op, lim.quantity)
+            bound = lim.breach(value)
+            if bound is None:
+                continue
+            limit = lim.minimum if bound == "min" else lim.maximum
+            assert limit is not None
+            word = "below min" if bound == "min" else "above max"
+            findings.append(Finding(
+                step.index, lim.quantity, value, limit, bound,
+                f"{_where(step)}: predicted {lim.quantity} {value:.4g} {lim.unit} {word} "
+                f"{_g(limit)} {lim.unit} (model estimate of the steady operating point; "
+                f"held longer than {_g(lim.hold_s)} s it trips)"))
+    return findings
+
+
+def _hms(seconds: float) -> str:
+    m, s = divmod(round(seconds), 60)
+    return f"{m} min {s:02d} s" if m else f"{s} s"
+
+
+def format_dry_run(plan: Plan, findings: list[Finding]) -> str:
+    """The dry run as text: header, one row per step (with the predicted operating point
+    where the plan has motor data), the total time range, the limits and every finding."""
+    preds = predict_steps(plan)
+    flagged = {f.step for f in findings}
+    t = plan.tunnel
+    lines = [
+        f"plan {plan.name!r} ({plan.source}): prop {plan.prop_name or '?'} "
+        f"D = {_g(plan.prop_diameter_m)} m",
+        f"  {len(plan.airspeeds_m_s)} airspeed(s) x {len(plan.pulses_us)} pulses, order "
+        f"{plan.order}: {plan.n_points} points; slew {_g(plan.slew_us_per_s)} us/s; tunnel "
+        f"ramp {_g(t['ramp_m_s2'])} m/s^2, steady {_g(t['steady_s'])} s within "
+        f"{_g(t['tolerance_m_s'])} m/s",
+        "",
+        f"{'step':>4}  {'kind':<8} {'V m/s':>6} {'pulse':>5}  {'settle s':<12} {'dwell':>5}"
+        f" {'t_end s':>13}" + ("  {:>7} {:>7} {:>6} {:>6} {:>7}".format(
+            "rpm", "T N", "I A", "U V", "Q N m") if preds else ""),
+    ]
+    lo_total = hi_total = 0.0
+    for step, lo, hi in plan.step_durations_s():
+        lo_total, hi_total = lo_total + lo, hi_total + hi
+        s = step.settle
+        settle = (f"fixed {_g(s.fixed_s)}" if s.mode == "fixed"
+                  else f"auto {_g(s.bounds_s()[0])}..{_g(s.max_s)}")
+        row = (f"{step.index:>4}  {step.kind:<8} {step.airspeed_m_s:>6g} {step.pulse_us:>5}  "
+               f"{settle:<12} {step.dwell_s:>5g} {lo_total:>6.1f}..{hi_total:<6.1f}")
+        op = preds.get(step.index)
+        if op is not None:
+            row += (f"  {op.rpm:>7.0f} {op.thrust_n:>7.2f} {op.current_a:>6.2f} "
+                    f"{op.voltage_v:>6.2f} {op.torque_nm:>7.4f}")
+        lines.append(row + ("  !" if step.index in flagged else ""))
+    best, worst = plan.duration_s()
+    if preds:
+        rho = next(iter(preds.values())).rho_kg_m3
+        lines.append(f"rpm .. Q: model estimate of the steady operating point (rho {rho:.4g} "
+                     "kg/m^3), not a measurement")
+    lines += ["", f"total time: {_hms(best)} .. {_hms(worst)} ({best:.1f} .. {worst:.1f} s; best:"
+              " auto settle at its minimum, worst: every auto settle runs to max_s)"]
+    if not preds:
+        lines.append("no operating-point predictions: they need [motor] kv_rpm_per_v, r_ohm, "
+                     "i0_a and [supply] voltage_v")
+    lines.append("limits: " + ("; ".join(lim.describe() for lim in plan.limits.limits) or "none"))
+    lines.append(f"watchdog: {_g(plan.limits.watchdog_s)} s on "
+                 f"{', '.join(plan.limits.required_streams) or 'no stream'}")
+    if findings:
+        lines.append(f"findings ({len(findings)}): the controller refuses to start without "
+                     "--force")
+        lines += [f"  {f.message}" for f in findings]
+    else:
+        lines.append("findings: none")
+    return "\n".join(lines)

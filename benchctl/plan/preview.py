@@ -1,0 +1,124 @@
+"""The predicted steady operating point of every step of a plan (a model estimate).
+
+When ``[motor]`` has ``kv_rpm_per_v``, ``r_ohm``, ``i0_a`` and ``[supply]`` has
+    ``voltage_v``, the predicted steady operating point of every step against the limits on
+    current, voltage, thrust, torque and rpm. The prediction solves the rotor balance ::
+
+        Q_motor(omega) = Q_prop(omega)
+        Q_motor        = Kt (I_m - I0),  I_m from models.drivetrain.electrical_state
+                         (duty d = (pulse - 1000) / 1000, supply V_oc = voltage_v,
+                         R_s = internal_resistance_ohm (default 0))
+        Q_prop         = CP(J) rho n^2 D^5 / (2 pi),  n = omega / (2 pi),  J = V / (n D)
+
+    with :func:`scipy.optimize.brentq`, CT/CP of the APC 10x7E (UIUC data, non-dimensional,
+    so they apply to ``Propeller(diameter_m)`` of any size as a geometric scaling) and rho from
+    ``[tunnel] rho_kg_m3`` or the ISA at sea level (1.225 kg/m^3). Thrust is
+    ``CT(J) rho n^2 D^4``, torque the balanced shaft torque, current and voltage those of the
+    bus (what the power monitor reads). It is a model estimate: the check reports, it does
+    not refuse. ESC temperature is not predicted (watched live only).
+
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+from models.atmosphere import isa
+from models.drivetrain import electrical_state
+from models.esc import Esc
+from models.motor import DCMotor
+from models.propeller import Propeller
+from models.supply import Supply
+
+if TYPE_CHECKING:
+    from benchctl.plan.spec import Plan
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class PredictedPoint:
+    """Predicted steady state of one set point (model estimate)."""
+
+    airspeed_m_s: float
+    pulse_us: int
+    rpm: float
+    thrust_n: float
+    torque_nm: float
+    current_a: float
+    voltage_v: float
+    rho_kg_m3: float
+
+
+def can_predict(plan: Plan) -> bool:
+    """True when [motor] has kv_rpm_per_v, r_ohm, i0_a and [supply] has voltage_v."""
+    return all(k in plan.motor for k in ("kv_rpm_per_v", "r_ohm", "i0_a")) and (
+        "voltage_v" in plan.supply)
+
+
+def predict_point(plan: Plan, airspeed_m_s: float, pulse_us: int) -> PredictedPoint | None:
+    """Steady operating point of ``pulse_us`` at ``airspeed_m_s`` (None without motor data).
+
+    ``f(omega) = Q_motor(omega) - Q_prop(omega)`` is sampled on 400 speeds in
+    ``(0, omega_top]`` (``omega_top`` from ``max(Kv d V_oc, 2 pi V / (0.5 D))``, doubled
+    until ``f < 0``); the highest stable root (f falling through 0) is refined with brentq.
+    At low duty in a fast tunnel the windmilling root is the highest: it is the one reached
+    coming down from a faster step, and the conservative one for rpm and negative thrust.
+    No stable root (zero duty, too little current to beat I0): the rotor is stopped.
+    """
+    if not can_predict(plan):
+        return None
+    m, e, s = plan.motor, plan.esc, plan.supply
+    motor = DCMotor(m["kv_rpm_per_v"], m["r_ohm"], m["i0_a"], m.get("inertia_kg_m2", 6e-5))
+    esc = Esc(efficiency=e.get("efficiency", 0.97), regenerative=e.get("regenerative") is True,
+              quiescent_current_a=e.get("quiescent_current_a", 0.05))
+    supply = Supply(s["voltage_v"], s.get("internal_resistance_ohm", 0.0))
+    prop = Propeller(plan.prop_diameter_m)
+    rho = float(plan.tunnel.get("rho_kg_m3", isa(0.0).density_kg_m3))
+    duty = float(esc.duty_of_pulse(float(pulse_us)))
+
+    def f(w: Any) -> Any:
+        q_m = electrical_state(duty, w, motor, esc, supply).motor_torque_nm
+        return q_m - prop.torque_nm(rho, np.asarray(w) / TWO_PI, airspeed_m_s)
+
+    top = max(motor.kv_rad_s_per_v * duty * supply.open_circuit_v,
+              TWO_PI * airspeed_m_s / (0.5 * plan.prop_diameter_m), 1.0)
+    for _ in range(60):
+        if float(f(top)) < 0.0:
+            break
+        top *= 2.0
+    ws = np.concatenate(([1e-6], np.linspace(0.0, top, 400)[1:]))
+    fv = np.asarray(f(ws))
+    falls = np.nonzero((fv[:-1] > 0.0) & (fv[1:] <= 0.0))[0]
+    omega = 0.0
+    if falls.size:
+        k = int(falls[-1])
+        omega = float(brentq(lambda w: float(f(w)), ws[k], ws[k + 1], xtol=1e-9, rtol=1e-12))
+    el = electrical_state(duty, omega, motor, esc, supply)
+    n = omega / TWO_PI
+    return PredictedPoint(
+        airspeed_m_s=float(airspeed_m_s), pulse_us=int(pulse_us), rpm=60.0 * n,
+        thrust_n=float(prop.thrust_n(rho, n, airspeed_m_s)) if omega else 0.0,
+        torque_nm=float(prop.torque_nm(rho, n, airspeed_m_s)) if omega else 0.0,
+        current_a=float(el.bus_current_a), voltage_v=float(el.bus_voltage_v), rho_kg_m3=rho)
+
+
+def predict_steps(plan: Plan) -> dict[int, PredictedPoint]:
+    """Predicted operating point of every step by index ({} without motor/supply data)."""
+    if not can_predict(plan):
+        return {}
+    cache: dict[tuple[float, int], PredictedPoint | None] = {}
+    out: dict[int, PredictedPoint] = {}
+    for step in plan.steps():
+        key = (step.airspeed_m_s, step.pulse_us)
+        if key not in cache:
+            cache[key] = predict_point(plan, *key)
+        op = cache[key]
+        if op is not None:
+            out[step.index] = op
+    return out
