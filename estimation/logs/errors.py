@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 
 class LogError(ValueError):
     """A flight log that cannot be read as asked: missing, empty, truncated, wrong format,
@@ -14,7 +12,11 @@ class LogError(ValueError):
     """
 
 
-def log_error(path: str | Path | None, message: str) -> LogError:
-    """Build a :class:`LogError` whose one-line message starts with the file name."""
+def log_error(path: object, message: str) -> LogError:
+    """Build a :class:`LogError` whose one-line message starts with the file name.
+
+    ``path`` is whatever names the source (a ``str``, a ``Path``, a label such as
+    ``"FlightLog"``) and is shown with ``str()``; ``None`` leaves the name out.
+    """
     text = " ".join(str(message).split())  # one line, whatever the cause's message was
     return LogError(f"{path}: {text}" if path is not None else text)

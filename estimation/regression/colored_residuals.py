@@ -106,7 +106,9 @@ class ColoredResidualCovariance:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready plain values (lists and numbers; NaN as ``None``)."""
         def plain(a: Array) -> list:
-            return np.where(np.isfinite(a), a, None).tolist()
+            out = a.astype(object)
+            out[~np.isfinite(a)] = None
+            return out.tolist()
 
         return {
             "method": self.method,
@@ -120,7 +122,7 @@ class ColoredResidualCovariance:
         }
 
 
-def _residual_matrix(e: ArrayLike, name: str = "e") -> tuple[Array, Array]:
+def _residual_matrix(e: ArrayLike, name: str = "e") -> tuple[Array, NDArray[np.bool_]]:
     """``e`` as (N, m) with non-finite rows zeroed, and the mask of finite rows."""
     ev = np.asarray(e, dtype=float)
     if ev.ndim == 1:
@@ -191,7 +193,7 @@ def _band_lag(r: Array, n_valid: int, run: int, cap: int) -> tuple[int, str]:
         if col.size < run:  # too short to see a run: no evidence the correlation ended
             return cap, "cap"
         # win[s]: the `run` consecutive lags s+1 .. s+run are all inside the band
-        win = np.lib.stride_tricks.sliding_window_view(col, run).all(axis=1)
+        win = np.asarray(np.lib.stride_tricks.sliding_window_view(col, run).all(axis=1))
         hit = np.flatnonzero(win[: cap + 1])
         if hit.size == 0:
             return cap, "cap"
@@ -246,7 +248,7 @@ def _inverse(m: Array, name: str) -> Array:
     if not np.all(np.isfinite(m)) or np.linalg.matrix_rank(m) < m.shape[0]:
         raise ValueError(f"{name}: information matrix is singular (a parameter is not "
                          "identifiable from these data)")
-    return np.linalg.inv(m)
+    return np.asarray(np.linalg.inv(m), dtype=np.float64)
 
 
 def output_error_covariance(

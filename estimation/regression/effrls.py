@@ -83,8 +83,12 @@ def effrls(
     eye_m = np.eye(y.shape[1])
     for k in range(y.shape[0]):
         if np.all(np.isfinite(y[k])):
-            hk = (np.atleast_2d(hx_jacobian(th, k)) if hx_jacobian is not None
-                  else jacobian(lambda t, k=k: np.atleast_1d(hx(t, k)), th))
+            if hx_jacobian is not None:
+                hk = np.atleast_2d(hx_jacobian(th, k))
+            else:
+                def hx_k(t: Array, k: int = k) -> Array:
+                    return np.atleast_1d(hx(t, k))
+                hk = jacobian(hx_k, th)
             e = y[k] - np.atleast_1d(hx(th, k))
             ph = p @ hk.T
             gain = np.linalg.solve(lam * eye_m + hk @ ph, ph.T).T
@@ -188,8 +192,8 @@ def _block_noise_std(xm: Array, yv: Array, block: int) -> float:
             dof.append(nu)
     if not s2:
         raise ValueError(f"block: {block} samples leave no degrees of freedom")
-    nu = float(np.median(dof))
-    return float(np.sqrt(np.median(s2) / (1.0 - 2.0 / (9.0 * nu)) ** 3))
+    nu_med = float(np.median(dof))
+    return float(np.sqrt(np.median(s2) / (1.0 - 2.0 / (9.0 * nu_med)) ** 3))
 
 
 def _window_stats(g: Array, lam: float, first: int, sigma: float, rms_y: float,
@@ -199,6 +203,9 @@ def _window_stats(g: Array, lam: float, first: int, sigma: float, rms_y: float,
 
     n, p, _ = g.shape
     flat = g.reshape(n, p * p)
+    mk: np.ndarray
+    m2: np.ndarray
+    w: np.ndarray
     if lam < 1.0:
         mk = lfilter([1.0], [1.0, -lam], flat, axis=0)[first:]
         m2 = lfilter([1.0], [1.0, -lam * lam], flat, axis=0)[first:]

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 import statsmodels.api as sm
 from numpy.typing import ArrayLike
+from statsmodels.regression.linear_model import RegressionResultsWrapper as Fit
 
 from estimation.regression.colored_residuals import equation_error_covariance
 
@@ -65,11 +66,10 @@ class StepwiseResult:
         return np.asarray(y, dtype=float)
 
 
-def _fit(y: np.ndarray, frame: pd.DataFrame, terms: list[str]):
+def _fit(y: np.ndarray, frame: pd.DataFrame, terms: list[str]) -> Fit:
     return sm.OLS(y, sm.add_constant(frame[terms], has_constant="add")).fit()
 
 
-Fit = sm.regression.linear_model.RegressionResultsWrapper
 Tests = dict[str, tuple[float, float, int]]
 
 
