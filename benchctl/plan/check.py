@@ -45,10 +45,10 @@ def check_plan(plan: Plan) -> list[Finding]:
         for q, value in ((plan.throttle_quantity, step.pulse_us),
                          (plan.airspeed_quantity, step.airspeed_m_s)):
             if not q.minimum <= value <= q.maximum:
-                bound, lim = ("min", q.minimum) if value < q.minimum else ("max", q.maximum)
-                findings.append(Finding(step.index, q.name, float(value), lim, bound,
+                bound, edge = ("min", q.minimum) if value < q.minimum else ("max", q.maximum)
+                findings.append(Finding(step.index, q.name, float(value), edge, bound,
                                         f"{_where(step)}: commanded {q.name} {_g(value)} {q.unit}"
-                                        f" beyond {bound} {_g(lim)} {q.unit}"))
+                                        f" beyond {bound} {_g(edge)} {q.unit}"))
         op = preds.get(step.index)
         if op is None:
             continue
@@ -56,14 +56,14 @@ def check_plan(plan: Plan) -> list[Finding]:
             if lim.quantity == "esc_temperature_k":
                 continue
             value = getattr(op, lim.quantity)
-            bound = lim.breach(value)
-            if bound is None:
+            breach = lim.breach(value)
+            if breach is None:
                 continue
-            limit = lim.minimum if bound == "min" else lim.maximum
+            limit = lim.minimum if breach == "min" else lim.maximum
             assert limit is not None
-            word = "below min" if bound == "min" else "above max"
+            word = "below min" if breach == "min" else "above max"
             findings.append(Finding(
-                step.index, lim.quantity, value, limit, bound,
+                step.index, lim.quantity, value, limit, breach,
                 f"{_where(step)}: predicted {lim.quantity} {value:.4g} {lim.unit} {word} "
                 f"{_g(limit)} {lim.unit} (model estimate of the steady operating point; "
                 f"held longer than {_g(lim.hold_s)} s it trips)"))

@@ -157,18 +157,7 @@ class Plan:
                         "e.g. 0.254 for a 10 in prop")
         put(self, "prop_diameter_m", d)
         for section, rules in _META_RULES.items():
-            meta = _table(getattr(self, section), f"[{section}]", None)
-            for key, v in meta.items():  # TOML dates -> ISO strings, so to_dict stays JSON-able
-                if isinstance(v, datetime | date | time):
-                    meta[key] = v.isoformat()
-            for key, (lo, inclusive, hi) in rules.items():
-                if key in meta:
-                    v = meta[key] = _num(meta[key], f"[{section}] {key}")
-                    if v < lo or (v == lo and not inclusive) or v > hi:
-                        span = f"{'>=' if inclusive else '>'} {_g(lo)}"
-                        raise _fail(f"[{section}] {key}", f"= {_g(v)} must be {span}"
-                                    + (f" and <= {_g(hi)}" if hi < math.inf else ""))
-            put(self, section, meta)
+            put(self, section, self._meta(section, rules))
         tunnel = {**TUNNEL_DEFAULTS, **_table(self.tunnel, "[tunnel]",
                                                set(TUNNEL_DEFAULTS) | {"rho_kg_m3"})}
         for key in tunnel:
@@ -176,6 +165,36 @@ class Plan:
         put(self, "tunnel", tunnel)
         air, thr = self.airspeed_quantity, self.throttle_quantity
         put(self, "airspeeds_m_s", self._values(self.airspeeds_m_s, "[tunnel] airspeeds_m_s", air))
+        put(self, "pulses_us", self._pulses(thr))
+        if self.order not in ("up", "up-down"):
+            raise _fail("[throttle] order", f"= {self.order!r} must be 'up' or 'up-down'")
+        if not isinstance(self.settle, SettleSpec):
+            raise _fail("[settle]", f"must be a SettleSpec, got {self.settle!r}")
+        put(self, "dwell_s", _positive(self.dwell_s, "[dwell] seconds"))
+        put(self, "slew_us_per_s", _positive(self.slew_us_per_s, "[throttle] slew_us_per_s"))
+        if self.cooldown is not None:
+            put(self, "cooldown", self._cooldown(thr))
+        if not isinstance(self.limits, Limits):
+            raise _fail("[limits]", f"must be a Limits, got {self.limits!r}")
+
+    def _meta(self, section: str, rules: Mapping[str, tuple[float, bool, float]]
+              ) -> dict[str, Any]:
+        """The ``[section]`` metadata table, dates as ISO strings and ruled numbers checked."""
+        meta = _table(getattr(self, section), f"[{section}]", None)
+        for key, v in meta.items():  # TOML dates -> ISO strings, so to_dict stays JSON-able
+            if isinstance(v, datetime | date | time):
+                meta[key] = v.isoformat()
+        for key, (lo, inclusive, hi) in rules.items():
+            if key in meta:
+                v = meta[key] = _num(meta[key], f"[{section}] {key}")
+                if v < lo or (v == lo and not inclusive) or v > hi:
+                    span = f"{'>=' if inclusive else '>'} {_g(lo)}"
+                    raise _fail(f"[{section}] {key}", f"= {_g(v)} must be {span}"
+                                + (f" and <= {_g(hi)}" if hi < math.inf else ""))
+        return meta
+
+    def _pulses(self, thr: Quantity) -> tuple[int, ...]:
+        """``pulses_us`` checked: in range, whole microseconds, strictly increasing."""
         pulses = self._values(self.pulses_us, "[throttle] pulses_us", thr)
         for i, p in enumerate(pulses):
             if p != round(p):
@@ -184,29 +203,23 @@ class Plan:
                 raise _fail(f"[throttle] pulses_us[{i}]", f"= {_g(p)} must be greater than "
                             f"pulses_us[{i - 1}] = {_g(pulses[i - 1])} (list them increasing; "
                             "order = 'up-down' gives the way down)")
-        put(self, "pulses_us", tuple(int(p) for p in pulses))
-        if self.order not in ("up", "up-down"):
-            raise _fail("[throttle] order", f"= {self.order!r} must be 'up' or 'up-down'")
-        if not isinstance(self.settle, SettleSpec):
-            raise _fail("[settle]", f"must be a SettleSpec, got {self.settle!r}")
-        put(self, "dwell_s", _positive(self.dwell_s, "[dwell] seconds"))
-        put(self, "slew_us_per_s", _positive(self.slew_us_per_s, "[throttle] slew_us_per_s"))
-        if self.cooldown is not None:
-            cool = {**COOLDOWN_DEFAULTS, **_table(self.cooldown, "[cooldown]",
-                                                   set(COOLDOWN_DEFAULTS))}
-            thr.validate(cool["pulse_us"], "[cooldown] pulse_us")
-            if cool["pulse_us"] != round(cool["pulse_us"]):
-                raise _fail("[cooldown] pulse_us", "must be a whole number of us")
-            cool["pulse_us"] = int(cool["pulse_us"])
-            cool["seconds"] = _positive(cool["seconds"], "[cooldown] seconds")
-            after = cool["after"]
-            if after != "airspeed" and (isinstance(after, bool) or not isinstance(after, int)
-                                        or after < 1):
-                raise _fail("[cooldown] after", f"= {after!r} must be 'airspeed' or an integer "
-                            ">= 1 (every N points)")
-            put(self, "cooldown", cool)
-        if not isinstance(self.limits, Limits):
-            raise _fail("[limits]", f"must be a Limits, got {self.limits!r}")
+        return tuple(int(p) for p in pulses)
+
+    def _cooldown(self, thr: Quantity) -> dict[str, Any]:
+        """The ``[cooldown]`` table over its defaults, checked."""
+        cool = {**COOLDOWN_DEFAULTS, **_table(self.cooldown, "[cooldown]",
+                                               set(COOLDOWN_DEFAULTS))}
+        thr.validate(cool["pulse_us"], "[cooldown] pulse_us")
+        if cool["pulse_us"] != round(cool["pulse_us"]):
+            raise _fail("[cooldown] pulse_us", "must be a whole number of us")
+        cool["pulse_us"] = int(cool["pulse_us"])
+        cool["seconds"] = _positive(cool["seconds"], "[cooldown] seconds")
+        after = cool["after"]
+        if after != "airspeed" and (isinstance(after, bool) or not isinstance(after, int)
+                                    or after < 1):
+            raise _fail("[cooldown] after", f"= {after!r} must be 'airspeed' or an integer "
+                        ">= 1 (every N points)")
+        return cool
 
     @staticmethod
     def _values(values: Any, path: str, quantity: Quantity) -> tuple[float, ...]:
@@ -399,17 +412,17 @@ def _parse(d: Mapping[str, Any], source: str) -> dict[str, Any]:
     kwargs["tunnel"] = {k: v for k, v in sec["tunnel"].items() if k != "airspeeds_m_s"}
     lim = sec["limits"]
     items = []
-    for q in LIMIT_UNITS:
-        spec = lim.get(q, True)
+    for name in LIMIT_UNITS:
+        spec = lim.get(name, True)
         if spec is True:
-            default = DEFAULT_LIMITS.get(q)
-            if q in lim:
-                raise _fail(f"[limits] {q}", "= true: give a table {max = ...} or false")
+            default = DEFAULT_LIMITS.get(name)
+            if name in lim:
+                raise _fail(f"[limits] {name}", "= true: give a table {max = ...} or false")
             if default is not None:
                 items.append(default)
         elif spec is not False:
-            t = _table(spec, f"[limits] {q}", {"min", "max", "hold_s"})
-            items.append(Limit(q, t.get("min"), t.get("max"), t.get("hold_s", 0.1)))
+            t = _table(spec, f"[limits] {name}", {"min", "max", "hold_s"})
+            items.append(Limit(name, t.get("min"), t.get("max"), t.get("hold_s", 0.1)))
     kwargs["limits"] = Limits(tuple(items), lim.get("watchdog_s", 0.2),
                               lim.get("required_streams", ("lc", "pwr", "rpm")))
     return kwargs

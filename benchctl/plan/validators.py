@@ -50,7 +50,8 @@ def _positive(value: Any, path: str, strict: bool = True) -> float:
 def _table(value: Any, path: str, allowed: set[str] | None) -> dict[str, Any]:
     if not isinstance(value, Mapping):
         raise _fail(path, f"must be a table, got {value!r}")
-    for key in value if allowed is not None else ():
-        if key not in allowed:
-            raise _unknown(path, key, allowed)
+    if allowed is not None:
+        for key in value:
+            if key not in allowed:
+                raise _unknown(path, key, allowed)
     return dict(value)
