@@ -291,7 +291,7 @@ def test_push_over_reaches_minus_half_g_and_tracks(rigid_po):
 
 def test_push_over_is_a_config_and_cli_choice(tmp_path):
     from hw_sim.fighter.__main__ import main
-    from hw_sim.fighter.sim import MANOEUVRES
+    from hw_sim.fighter.config import MANOEUVRES
 
     assert "po" in MANOEUVRES
     assert FighterConfig(manoeuvre="po").manoeuvre == "po"

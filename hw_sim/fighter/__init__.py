@@ -7,9 +7,10 @@
 """
 
 from hw_sim.fighter.aero import FighterAero
+from hw_sim.fighter.config import FighterConfig, FighterRun
 from hw_sim.fighter.mismatch import MismatchRanges, draw_mismatch, mismatch_config
 from hw_sim.fighter.sensors import FighterSensors
-from hw_sim.fighter.sim import FighterConfig, FighterRun, simulate
+from hw_sim.fighter.sim import simulate
 
 __all__ = ["FighterAero", "FighterConfig", "FighterRun", "FighterSensors", "MismatchRanges",
            "draw_mismatch", "mismatch_config", "simulate"]

@@ -13,9 +13,10 @@ import argparse
 import json
 from pathlib import Path
 
+from hw_sim.fighter.config import MANOEUVRES, FighterConfig
 from hw_sim.fighter.mismatch import mismatch_config
 from hw_sim.fighter.output import write
-from hw_sim.fighter.sim import MANOEUVRES, FighterConfig, simulate
+from hw_sim.fighter.sim import simulate
 
 
 def main(argv: list[str] | None = None) -> int:

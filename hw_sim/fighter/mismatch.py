@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from hw_sim.fighter.config import FighterConfig
 from hw_sim.fighter.sensors import FighterSensors
-from hw_sim.fighter.sim import FighterConfig
 
 STREAM = 13  # the SeedSequence key of the preset's draws (issue 13)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hw_sim.fighter.sim import FighterRun
+from hw_sim.fighter.config import FighterRun
 
 FLOAT_FORMAT = "%.10g"
 

@@ -30,21 +30,17 @@ RK4 at ``n_sub`` sub-steps of the log step (sub-step <= 4 ms).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
+from hw_sim.fighter.config import FighterConfig, FighterRun, wind_columns
 from hw_sim.fighter.fbw import G0, bank_command, feedforward_elevator
 from hw_sim.fighter.manoeuvres import Schedule, push_over, roller_coaster, wind_up_turn
 from hw_sim.fighter.sensors import measure
-from hw_sim.fighter.sim import wind_columns
 from models.atmosphere import GAMMA_AIR, LAPSE_RATE_K_M, P0_PA, R_AIR, T0_K, isa
-
-if TYPE_CHECKING:
-    from hw_sim.fighter.sim import FighterConfig, FighterRun
 
 MAX_SUBSTEP_S = 0.004
 _EXP = G0 / (LAPSE_RATE_K_M * R_AIR)
@@ -209,8 +205,6 @@ def schedule_rigid(cfg: FighterConfig) -> Schedule:
 
 def simulate_rigid(cfg: FighterConfig) -> FighterRun:
     """Fly ``cfg`` with the rigid-body model; returns a :class:`~hw_sim.fighter.sim.FighterRun`."""
-    from hw_sim.fighter.sim import FighterRun  # noqa: F811 (runtime import: no cycle)
-
     sched = schedule_rigid(cfg)
     model = RigidModel(cfg, sched)
     dt = 1.0 / cfg.rate_hz
