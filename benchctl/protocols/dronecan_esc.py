@@ -14,6 +14,7 @@ CRC, toggle) logic are, with python-can for the bus.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import can
 import dronecan
@@ -100,8 +101,11 @@ class TransferDecoder:
         return tr.payload, tr.source_node_id, tr.transfer_id
 
 
-def status_of(payload: object, node_id: int) -> EscStatus | None:
-    """An :class:`EscStatus` if ``payload`` is an ``esc.Status``, else None."""
+def status_of(payload: Any, node_id: int) -> EscStatus | None:
+    """An :class:`EscStatus` if ``payload`` is an ``esc.Status``, else None.
+
+    ``payload`` is a decoded DSDL object, whose fields dronecan sets at run time.
+    """
     if dronecan.get_dronecan_data_type(payload).full_name != "uavcan.equipment.esc.Status":
         return None
     p = payload
@@ -117,7 +121,7 @@ def status_of(payload: object, node_id: int) -> EscStatus | None:
     )
 
 
-def throttle_of(payload: object, esc_index: int) -> float | None:
+def throttle_of(payload: Any, esc_index: int) -> float | None:
     """Throttle 0..1 for ``esc_index`` if ``payload`` is a ``RawCommand`` covering it."""
     if dronecan.get_dronecan_data_type(payload).full_name != "uavcan.equipment.esc.RawCommand":
         return None

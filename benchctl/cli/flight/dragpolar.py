@@ -220,7 +220,7 @@ def run_compare(args: argparse.Namespace) -> int:
         raise BenchctlError(f"--methods: {', '.join(bad) or '(none)'} not among "
                             f"{', '.join(METHODS)}")
     rows: list[dict[str, Any]] = []
-    steps: dict[str, list] = {}
+    steps: dict[str, dict[str, Any]] = {}
     from estimation.dragpolar import select_structure
 
     for lp in args.logs:

@@ -215,12 +215,13 @@ def setup_from_case(case: dict[str, Any], path: str):
                           cp_scale=optional(pr, "prior", "cp_scale", 1.0),
                           cp_offset=(_get(pr, "prior", "cp_offset", path, layout.cp_offsets)
                                      if "cp_offset" in pr else None))
-    base = [_get(ps, "prior_sigma", k, path) for k in
-            ("position_m", "velocity_m_s", "attitude_deg", "pressure_pa", "density_kg_m3")]
-    base[2] = math.radians(base[2])
-    d = rc.Sigmas(*base)
+    pos, vel, att_deg, pres, dens = (
+        _get(ps, "prior_sigma", k, path) for k in
+        ("position_m", "velocity_m_s", "attitude_deg", "pressure_pa", "density_kg_m3"))
+    att = math.radians(att_deg)
+    d = rc.Sigmas(pos, vel, att, pres, dens)
     sig = rc.Sigmas(
-        *base, wind_m_s=optional(ps, "prior_sigma", "wind_m_s", d.wind_m_s),
+        pos, vel, att, pres, dens, wind_m_s=optional(ps, "prior_sigma", "wind_m_s", d.wind_m_s),
         accel_bias_m_s2=optional(ps, "prior_sigma", "accel_bias_m_s2", d.accel_bias_m_s2),
         gyro_bias_rad_s=optional(ps, "prior_sigma", "gyro_bias_deg_s", d.gyro_bias_rad_s, deg),
         pitot_scale=optional(ps, "prior_sigma", "pitot_scale", d.pitot_scale),
