@@ -21,8 +21,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	BENCHCTL_REFDATA=$${BENCHCTL_REFDATA:-$(REFDATA)} $(PY) -m pytest
 
+## lint: ruff (style, dead noqa markers, complexity), mypy, and the import contract (layers)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy benchctl models estimation hw_sim
+	$(VENV)/bin/lint-imports
 
 ## bench: the benchmark scripts (minutes; figures go in the README)
 bench: $(STAMP)
