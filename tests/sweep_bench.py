@@ -20,7 +20,7 @@ from models.atmosphere import G0
 
 def calibrate(sim: SimBench, devices: Devices) -> None:
     """Tare, then known-mass (1 kg) and known-moment (0.2 kg at 0.25 m), as an operator."""
-    daq = devices.daq
+    daq = devices.find("daq")
     tare_daq(daq, 0.4)
     sim.apply_calibration_load(thrust_n=1.0 * G0, torque_nm=0.2 * G0 * 0.25)
     t_on = time.monotonic() + 0.05  # samples older than this may predate the load
@@ -87,7 +87,7 @@ class Bench:
 def open_bench(sim: SimBench, db_path: str) -> Bench:
     devices = open_devices(sim_spec(sim))
     calibrate(sim, devices)
-    acq = Acquisition(devices.all).start()
+    acq = Acquisition(devices.readers).start()
     return Bench(sim, devices, acq, RunStore(db_path))
 
 

@@ -10,6 +10,7 @@ import serial
 
 from benchctl.bench.calibration import BenchCalibration, scale_from_load
 from benchctl.bench.devices.daq import DaqBoard
+from benchctl.bench.devices.throttle import throttle_of_pulse
 from benchctl.bench.hardware import tare_daq
 from benchctl.errors import DeviceError
 from benchctl.protocols.bdaq import command
@@ -25,10 +26,11 @@ def _truth_mean(sim: SimBench, col: str, t0: float, t1: float) -> float:
 
 
 def _hold(daq: DaqBoard, pulse: int | None = None):
+    """Keep the board alive (and at ``pulse`` us) through its ThrottleOutput interface."""
     def keep() -> None:
-        daq.heartbeat()
+        daq.keep_alive()
         if pulse is not None:
-            daq.set_pulse(pulse)
+            daq.set_throttle(throttle_of_pulse(pulse))
 
     return keep
 
@@ -90,7 +92,7 @@ def test_calibrated_readings_match_the_simulator_truth(sim: SimBench, daq: DaqBo
 
 
 def test_board_answers_and_refusals(sim: SimBench, daq: DaqBoard) -> None:
-    daq.set_pulse(1500)  # disarmed: ERR,3
+    daq.set_pulse(1500)  # the board's own PWM command; disarmed: ERR,3
     daq.send("PWM", 2500)  # out of range, but disarmed is checked first: ERR,3
     daq.send("FOO")  # unknown: ERR,1
     daq.send("RATE", 50)  # unsupported: ERR,4

@@ -29,7 +29,7 @@ def test_dronecan_throttle_and_status_match_truth(can_sim: SimBench) -> None:
     esc = DroneCanEsc("virtual", can_sim.ports.can_channel)
     esc.open()
     try:
-        s = collect([esc], 2.5, lambda: esc.send_throttle(0.45))
+        s = collect([esc], 2.5, lambda: esc.set_throttle(0.45))
         st = of(s, "esc")
         assert 2.5 * 50 * 0.9 <= len(st) <= 2.5 * 50 * 1.1 + 5  # 50 Hz
         assert esc.stats.lost == 0 and esc.stats.frames_bad == 0
@@ -55,7 +55,7 @@ def test_dronecan_through_the_slcan_adapter(can_sim: SimBench) -> None:
     esc = DroneCanEsc("slcan", can_sim.ports.slcan, sleep_after_open=0.0)
     esc.open()
     try:
-        s = collect([esc], 1.5, lambda: esc.send_throttle(0.3))
+        s = collect([esc], 1.5, lambda: esc.set_throttle(0.3))
         assert len(of(s, "esc")) >= 60
         assert can_sim.esc.throttle == pytest.approx(0.3, abs=1 / 8191)
         assert esc.stats.lost == 0
@@ -68,7 +68,7 @@ def test_kiss_telemetry_matches_truth(sim: SimBench, daq) -> None:
     k.open()
     try:
         daq.arm()
-        s = collect([k, daq], 3.0, lambda: (daq.heartbeat(), daq.set_pulse(1450)))
+        s = collect([k, daq], 3.0, lambda: (daq.keep_alive(), daq.set_throttle(0.45)))
         esc = of(s, "esc")
         assert 140 <= len(esc) <= 160
         assert k.stats.lost == 0 and k.stats.frames_bad == 0

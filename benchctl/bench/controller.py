@@ -1,24 +1,28 @@
 """The sweep controller: runs a :class:`~benchctl.plan.Plan` on a bench, safely, recording all.
 
 One control loop (the calling thread, a tick every ``tick_s`` = 10 ms) drains the
-acquisition, stores every sample, checks the limits and watchdogs, sends the host heartbeat
-(and the DroneCAN throttle), slews the throttle, and moves through the phases of each step:
+acquisition, stores every sample, checks the limits and watchdogs, keeps the throttle output
+alive (:meth:`ThrottleOutput.keep_alive`), slews the throttle, and moves through the phases
+of each step:
 
     tunnel -> slew -> settle (fixed, or until steady) -> dwell (averaging) -> point
 
+The controller knows the devices only as readers (the acquisition) and one
+:class:`~benchctl.bench.devices.throttle.ThrottleOutput` (``devices.throttle``, chosen by
+the plan's ``[esc] command``); the plan's pulse widths become throttle fractions here.
 Whatever ends the run (a trip, Ctrl-C, an exception, a lost device) the ``finally`` path
-commands idle and disarm first, then stores what is left. A trip idles the ESC from inside
-the tick that detected it, before anything else happens.
+commands idle and disarm on every output first, then stores what is left. A trip idles the
+ESC from inside the tick that detected it, before anything else happens.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.devices.throttle import IDLE_US, throttle_of_pulse
 from benchctl.bench.gcpause import quiet_gc, responsive_threads
 from benchctl.bench.hardware import Devices
 from benchctl.bench.safety import SafetyMonitor, Trip
@@ -30,7 +34,6 @@ from benchctl.samples import Sample
 from benchctl.store.write import RunStore
 
 HEARTBEAT_S = 0.05
-IDLE_US = 1000
 
 
 class Tripped(Exception):
@@ -79,8 +82,10 @@ class SweepController:
         on_progress: Callable[[Progress], None] | None = None,
         tick_s: float = 0.01,
     ) -> None:
-        if devices.daq is None and devices.can is None:
+        throttle = devices.select_throttle(plan.esc.get("command"))
+        if throttle is None:
             raise BenchctlError("a sweep needs a throttle output: the DAQ board or a DroneCAN ESC")
+        self.throttle = throttle
         self.plan = plan
         self.devices = devices
         self.acq = acq
@@ -89,7 +94,6 @@ class SweepController:
         self.metadata = metadata or {}
         self.on_progress = on_progress
         self.tick_s = tick_s
-        self.use_can = devices.daq is None or plan.esc.get("command") == "dronecan"
         self.progress = Progress(n_steps=sum(1 for _ in plan.steps()))
         self.run_id = -1
         self._pulse = float(IDLE_US)
@@ -130,10 +134,7 @@ class SweepController:
             raise Tripped(trip)
         if now - self._last_hb >= HEARTBEAT_S:
             self._last_hb = now
-            if self.devices.daq is not None:
-                self._send(self.devices.daq.heartbeat)
-            if self.use_can and self.devices.can is not None:
-                self._send(self.devices.can.send_throttle, (self._pulse - IDLE_US) / 1000.0)
+            self._send(self.throttle.keep_alive)
         self.progress.readings = safety.latest
         self.progress.elapsed_s = now - self._t0
         if self.on_progress is not None:
@@ -151,11 +152,7 @@ class SweepController:
 
     def _command(self, pulse_us: float) -> None:
         self._pulse = pulse_us
-        if self.use_can:
-            if self.devices.can is not None:
-                self._send(self.devices.can.send_throttle, (pulse_us - IDLE_US) / 1000.0)
-        elif self.devices.daq is not None:
-            self._send(self.devices.daq.set_pulse, int(round(pulse_us)))
+        self._send(self.throttle.set_throttle, throttle_of_pulse(pulse_us))
 
     def _idle_now(self) -> None:
         if self._idle_t is None:
@@ -166,14 +163,16 @@ class SweepController:
                                  {"failures": failures} if failures else None)
 
     def _record_idle_confirmation(self, timeout_s: float = 0.3) -> None:
-        """Store what is still arriving until the board confirms idle (OUT 1000 us,
-        disarmed), so the record ends with the confirmation; at most ``timeout_s``."""
+        """Store what is still arriving until every output confirms idle (the DAQ board:
+        OUT 1000 us, disarmed), so the record ends with the confirmation; at most
+        ``timeout_s``."""
         end = time.monotonic() + timeout_s
+        pending = self.devices.outputs
         while True:
             batch = self.acq.drain(timeout=0.02)
             self.store.add_samples(self.run_id, batch)
-            if self.devices.daq is None or time.monotonic() > end or any(
-                    s.kind == "out" and s.pulse_us == IDLE_US and not s.armed for s in batch):
+            pending = [o for o in pending if not o.idle_confirmed(batch)]
+            if not pending or time.monotonic() > end:
                 return
 
     def _event(self, event: str, step: int | None = None, **detail: object) -> None:
@@ -300,11 +299,8 @@ class SweepController:
             "motor": self.plan.motor, "esc": self.plan.esc,
             "air_density_source": "pitot board: static pressure and temperature, ideal gas",
             **self.metadata,
+            **self.devices.metadata(),
         }
-        if self.devices.daq is not None:
-            meta["calibration"] = self.devices.daq.calibration.to_dict()
-            if self.devices.daq.hello is not None:
-                meta["daq_board"] = dataclasses.asdict(self.devices.daq.hello)
         self.run_id = self.store.start_run(meta)
         # what arrived before the run is stored with it, but not judged: the limits and
         # watchdogs start now
@@ -315,8 +311,7 @@ class SweepController:
         settles: list[float] = []
         status, trip = "completed", None
         try:
-            if self.devices.daq is not None:
-                self._send(self.devices.daq.arm)
+            self._send(self.throttle.arm)
             self._safety.armed_expected = True
             self._event("armed")
             for step in self.plan.steps():
@@ -345,6 +340,6 @@ class SweepController:
                 "longest_silence_s": self._safety.longest_silence_s if self._safety else None,
                 "gc": {"longest_pause_s": gc_meter.longest_s,
                        "collections": gc_meter.collections},
-                "lost": {d.name: d.stats.lost for d in self.devices.all},
-                "bad": {d.name: d.stats.frames_bad for d in self.devices.all}})
+                "lost": {d.name: d.stats.lost for d in self.devices.readers},
+                "bad": {d.name: d.stats.frames_bad for d in self.devices.readers}})
         return SweepResult(self.run_id, status, points, trip, self._idle_t, settles)

@@ -1,108 +1,150 @@
 """Open the devices a bench has, from their transports (ARCHITECTURE.md, "Devices").
 
-A bench is any subset of: the DAQ board (serial port), an ESC with KISS telemetry (serial
-port) and a DroneCAN ESC (python-can interface + channel). :func:`open_devices` opens them
-all or none: if one fails, those already open are closed and the one clear
-:class:`~benchctl.errors.DeviceError` is raised.
+A bench is any subset of the device kinds in the registry
+(:data:`~benchctl.bench.devices.registry.DEVICE_KINDS`): today the DAQ board (serial port),
+an ESC with KISS telemetry (serial port) and a DroneCAN ESC (python-can interface +
+channel). :func:`open_devices` opens them all or none: if one fails, those already open are
+closed and the one clear :class:`~benchctl.errors.DeviceError` is raised. Every open device
+reads (:class:`Device`); one of those that command the motor (:class:`ThrottleOutput`) is
+the bench's throttle (:func:`choose_throttle`).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from benchctl.bench.calibration import BenchCalibration, tare
 from benchctl.bench.devices.base import Device
 from benchctl.bench.devices.daq import DaqBoard
-from benchctl.bench.devices.dronecan import DroneCanEsc
-from benchctl.bench.devices.kiss import KissTelemetry
+from benchctl.bench.devices.registry import DEVICE_KINDS, create, device_class, kind_order
+from benchctl.bench.devices.throttle import ThrottleOutput
 from benchctl.errors import BenchctlError, DeviceError
 from benchctl.samples import LoadCellSample
 
 
 @dataclass(frozen=True)
-class BenchSpec:
-    """Where the devices are. ``None`` means the bench does not have that device."""
+class DeviceSpec:
+    """One device: its registry ``kind`` and the options of that kind's constructor."""
 
-    daq_port: str | None = None
-    kiss_port: str | None = None
-    can_interface: str | None = None
-    can_channel: str | None = None
-    can_bitrate: int | None = 1_000_000
-    calibration: BenchCalibration | None = None
-    motor_poles: int = 14
-    can_options: tuple[tuple[str, object], ...] = ()
+    kind: str
+    options: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if (self.can_interface is None) != (self.can_channel is None):
-            raise BenchctlError("--can-interface and --can-channel go together")
-        if not (self.daq_port or self.kiss_port or self.can_interface):
+        device_class(self.kind)  # an unknown kind fails here, before anything is opened
+
+
+@dataclass(frozen=True)
+class BenchSpec:
+    """Where the devices are, and the ``[esc] command`` that picks the throttle output."""
+
+    devices: tuple[DeviceSpec, ...]
+    throttle_command: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.devices:
             raise BenchctlError("no device given: use --sim, --port, --kiss-port or --can-*")
+
+
+def command_names() -> dict[str, str]:
+    """``[esc] command`` value -> the registry kind whose driver it selects."""
+    out: dict[str, str] = {}
+    for kind in DEVICE_KINDS:
+        cls = device_class(kind)
+        if issubclass(cls, ThrottleOutput) and cls.command_name:
+            out[cls.command_name] = kind
+    return out
+
+
+def choose_throttle(
+    outputs: Sequence[ThrottleOutput], command: str | None
+) -> ThrottleOutput | None:
+    """The output that takes the motor command.
+
+    A ``command`` that names an output (``"dronecan"``: the DroneCAN ESC, ``"pwm"``: the DAQ
+    board's PWM output) selects it, and it is an error if the bench has none; any other
+    value, or none, selects the first output in registry order: the DAQ board, else the
+    DroneCAN ESC. ``None`` when the bench has no output at all."""
+    named = command_names()
+    if command in named:
+        for out in outputs:
+            if out.command_name == command:
+                return out
+        kind = named[command]
+        raise BenchctlError(
+            f'[esc] command = "{command}" selects the {device_class(kind).output_label} '
+            f"output, but the bench has no {kind} device")
+    return outputs[0] if outputs else None
 
 
 @dataclass
 class Devices:
-    """The open devices of one bench."""
+    """The open devices of one bench: all of them read; ``throttle`` commands the motor."""
 
-    daq: DaqBoard | None
-    kiss: KissTelemetry | None
-    can: DroneCanEsc | None
+    readers: list[Device]
+    throttle: ThrottleOutput | None = None
 
     @property
-    def all(self) -> list[Device]:
-        return [d for d in (self.daq, self.kiss, self.can) if d is not None]
+    def outputs(self) -> list[ThrottleOutput]:
+        """Every open device that takes motor commands, in opening order."""
+        return [d for d in self.readers if isinstance(d, ThrottleOutput)]
+
+    def select_throttle(self, command: str | None) -> ThrottleOutput | None:
+        """Choose (and keep) the throttle output for ``command`` (:func:`choose_throttle`)."""
+        self.throttle = choose_throttle(self.outputs, command)
+        return self.throttle
+
+    def find(self, kind: str) -> Device | None:
+        """The first open device of registry ``kind``, if any."""
+        device_class(kind)
+        return next((d for d in self.readers if d.kind == kind), None)
+
+    def metadata(self) -> dict:
+        """What every device says about itself for the run record, merged."""
+        meta: dict = {}
+        for d in self.readers:
+            meta.update(d.metadata())
+        return meta
 
     def close(self) -> None:
-        for d in self.all:
+        for d in self.readers:
             d.close()
 
     def safe_idle(self) -> list[str]:
-        """Throttle to idle and disarm on every device that takes commands.
+        """Throttle 0 and disarm on every output, the throttle first.
 
-        Each step is tried even if an earlier one failed (a lost device must not stop the
-        others from being idled); returns the failures, one line each. Call it in a
-        ``finally``."""
+        Each step of each output is tried even if an earlier one failed (a lost device must
+        not stop the others from being idled); returns the failures, one line each. Call it
+        in a ``finally``."""
+        outputs = self.outputs
+        if self.throttle is not None and self.throttle in outputs:
+            outputs.remove(self.throttle)
+            outputs.insert(0, self.throttle)
         failures: list[str] = []
-        steps = []
-        if self.can is not None:
-            steps.append(("DroneCAN throttle 0", lambda: self.can.send_throttle(0.0)))
-        if self.daq is not None:
-            steps.append(("DAQ pulse 1000 us", lambda: self.daq.set_pulse(1000)))
-            steps.append(("DAQ disarm", self.daq.disarm))
-        for what, step in steps:
-            try:
-                step()
-            except (DeviceError, OSError, ValueError) as exc:
-                failures.append(f"{what} failed: {exc}")
+        for out in outputs:
+            failures.extend(out.safe_idle())
         return failures
 
 
 def open_devices(spec: BenchSpec) -> Devices:
-    """Open every device of ``spec``; all or nothing."""
+    """Open every device of ``spec`` in registry order, all or nothing, and choose the
+    throttle output for ``spec.throttle_command``."""
     opened: list[Device] = []
     try:
-        daq = kiss = can = None
-        if spec.daq_port:
-            daq = DaqBoard(spec.daq_port, spec.calibration)
-            daq.open()
-            opened.append(daq)
-        if spec.kiss_port:
-            kiss = KissTelemetry(spec.kiss_port, spec.motor_poles)
-            kiss.open()
-            opened.append(kiss)
-        if spec.can_interface and spec.can_channel:
-            can = DroneCanEsc(
-                spec.can_interface, spec.can_channel, spec.can_bitrate, **dict(spec.can_options)
-            )
-            can.open()
-            opened.append(can)
+        for d in sorted(spec.devices, key=lambda d: kind_order(d.kind)):
+            dev = create(d.kind, **d.options)
+            dev.open()
+            opened.append(dev)
+        devices = Devices(opened)
+        devices.select_throttle(spec.throttle_command)
     except BaseException:
-        for d in opened:
-            d.close()
+        for dev in opened:
+            dev.close()
         raise
-    return Devices(daq, kiss, can)
+    return devices
 
 
 def tare_daq(daq: DaqBoard, seconds: float = 0.5) -> BenchCalibration:

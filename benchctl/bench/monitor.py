@@ -14,8 +14,10 @@ from rich.live import Live
 from rich.table import Table
 
 from benchctl.bench.acquisition import Acquisition
+from benchctl.bench.devices.daq import DaqBoard
 from benchctl.bench.hardware import Devices
 from benchctl.bench.live import LiveReadings
+from benchctl.bench.timesync import ClockFit
 from benchctl.samples import Sample
 
 ROWS: tuple[tuple[str, str, str, str], ...] = (
@@ -56,8 +58,8 @@ def render(live: LiveReadings, devices: Devices, title: str) -> Group:
     t.add_column("unit")
     for label, key, unit, fmt in ROWS:
         t.add_row(label, _fmt(fmt, _value(live, key)), unit)
-    for dev in (devices.kiss, devices.can):
-        if dev is None:
+    for dev in devices.readers:
+        if "esc" not in dev.sample_kinds:
             continue
         for label, key, unit, fmt in ESC_ROWS:
             t.add_row(f"ESC ({dev.name}) {label}", _fmt(fmt, live.value(f"{dev.name}.{key}")), unit)
@@ -69,7 +71,7 @@ def render(live: LiveReadings, devices: Devices, title: str) -> Group:
     s = Table(title="streams", title_justify="left")
     for col in ("device", "link", "rates (Hz)", "ok", "bad", "lost", "reconnects"):
         s.add_column(col, justify="left" if col in ("device", "link", "rates (Hz)") else "right")
-    for dev in devices.all:
+    for dev in devices.readers:
         rates = " ".join(
             f"{k.split('.', 1)[1]} {live.rate(k):.0f}"
             for k in live.streams() if k.startswith(dev.name + ".")
@@ -78,14 +80,20 @@ def render(live: LiveReadings, devices: Devices, title: str) -> Group:
         s.add_row(dev.name, "up" if dev.connected else "DOWN", rates, str(d.frames_ok),
                   str(d.frames_bad), str(d.lost), str(d.reconnects))
     parts: list[object] = [t, s]
-    if devices.daq is not None:
+    if devices.find("daq") is not None:
         parts.append(clock_line(devices))
     return Group(*parts)
 
 
+def daq_clock_fit(devices: Devices) -> ClockFit | None:
+    """The DAQ board's clock map, if the bench has the board and it is fitted yet."""
+    daq = devices.find("daq")
+    return daq.sync.fit if isinstance(daq, DaqBoard) else None
+
+
 def clock_line(devices: Devices) -> str:
     """The DAQ clock map: drift and the residual alignment error of the envelope fit."""
-    fit = devices.daq.sync.fit if devices.daq is not None else None
+    fit = daq_clock_fit(devices)
     if fit is None:
         return "DAQ clock: not fitted yet"
     return (f"DAQ clock: drift {fit.drift_ppm:+.1f} ppm, residual alignment "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from benchctl.bench.calibration import BenchCalibration
-from benchctl.bench.hardware import BenchSpec
+from benchctl.bench.hardware import BenchSpec, DeviceSpec
 from benchctl.errors import BenchctlError
 from hw_sim.bench import SimBench, SimConfig
 from hw_sim.clock import BoardClock
@@ -64,11 +64,27 @@ def start_sim(args: argparse.Namespace) -> SimBench:
     return SimBench(cfg).start()
 
 
-def sim_spec(sim: SimBench, calibration: BenchCalibration | None = None) -> BenchSpec:
-    """The in-process simulated bench as a :class:`BenchSpec` (CAN on the virtual bus)."""
+def sim_devices(
+    sim: SimBench, calibration: BenchCalibration | None = None
+) -> dict[str, dict[str, object]]:
+    """The simulated bench's devices: registry kind -> that driver's options (only the
+    devices the simulator runs; CAN on python-can's in-process virtual bus)."""
     p = sim.ports
+    found: dict[str, dict[str, object] | None] = {
+        "daq": {"port": p.daq, "calibration": calibration} if p.daq else None,
+        "kiss": {"port": p.kiss, "poles": sim.physics.config.motor_poles} if p.kiss else None,
+        "dronecan": {"interface": "virtual", "channel": p.can_channel}
+        if p.can_channel else None,
+    }
+    return {k: v for k, v in found.items() if v is not None}
+
+
+def sim_spec(
+    sim: SimBench, calibration: BenchCalibration | None = None,
+    throttle_command: str | None = None,
+) -> BenchSpec:
+    """The in-process simulated bench as a :class:`BenchSpec`."""
     return BenchSpec(
-        daq_port=p.daq, kiss_port=p.kiss, can_interface="virtual" if p.can_channel else None,
-        can_channel=p.can_channel, calibration=calibration,
-        motor_poles=sim.physics.config.motor_poles,
+        tuple(DeviceSpec(kind, opts) for kind, opts in sim_devices(sim, calibration).items()),
+        throttle_command,
     )

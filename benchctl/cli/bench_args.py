@@ -7,8 +7,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from benchctl.bench.calibration import BenchCalibration
-from benchctl.bench.hardware import BenchSpec, Devices, open_devices, tare_daq
+from benchctl.bench.hardware import BenchSpec, Devices, DeviceSpec, open_devices, tare_daq
 from benchctl.bench.simulated import sim_spec, start_sim
+from benchctl.errors import BenchctlError
 from hw_sim.bench import SimBench
 
 
@@ -27,35 +28,49 @@ def add_device_options(p: argparse.ArgumentParser) -> None:
                    help="tare the load cells at start (motor stopped); implied by --sim")
 
 
-def spec_from_args(args: argparse.Namespace, calibration: BenchCalibration | None) -> BenchSpec:
-    opts: tuple[tuple[str, object], ...] = ()
-    if args.can_interface == "slcan":
-        opts = (("sleep_after_open", 0.2),)
-    return BenchSpec(
-        daq_port=args.port, kiss_port=args.kiss_port, can_interface=args.can_interface,
-        can_channel=args.can_channel, can_bitrate=args.can_bitrate, calibration=calibration,
-        motor_poles=args.motor_poles, can_options=opts,
-    )
+def spec_from_args(
+    args: argparse.Namespace, calibration: BenchCalibration | None,
+    throttle_command: str | None = None,
+) -> BenchSpec:
+    """The devices the options name, each as its registry kind and driver options."""
+    if (args.can_interface is None) != (args.can_channel is None):
+        raise BenchctlError("--can-interface and --can-channel go together")
+    devices: list[DeviceSpec] = []
+    if args.port:
+        devices.append(DeviceSpec("daq", {"port": args.port, "calibration": calibration}))
+    if args.kiss_port:
+        devices.append(DeviceSpec("kiss", {"port": args.kiss_port, "poles": args.motor_poles}))
+    if args.can_interface:
+        can: dict[str, object] = {"interface": args.can_interface,
+                                  "channel": args.can_channel, "bitrate": args.can_bitrate}
+        if args.can_interface == "slcan":
+            can["sleep_after_open"] = 0.2
+        devices.append(DeviceSpec("dronecan", can))
+    return BenchSpec(tuple(devices), throttle_command)
 
 
 @contextmanager
 def opened_bench(
-    args: argparse.Namespace, tare: bool, calibration: BenchCalibration | None = None
+    args: argparse.Namespace, tare: bool, calibration: BenchCalibration | None = None,
+    throttle_command: str | None = None,
 ) -> Iterator[tuple[SimBench | None, Devices]]:
     """The simulator (with ``--sim``) and the open devices; both closed on exit.
 
     The calibration is ``calibration``, else the ``--calibration`` file when given; the load
-    cells are tared first when ``tare``."""
+    cells are tared first when ``tare`` (and the bench has the DAQ board);
+    ``throttle_command`` (the plan's ``[esc] command``) chooses the throttle output."""
     cal = calibration
     if cal is None and args.calibration:
         cal = BenchCalibration.load(args.calibration)
     sim = start_sim(args) if args.sim else None
     try:
-        spec = sim_spec(sim, cal) if sim is not None else spec_from_args(args, cal)
+        spec = (sim_spec(sim, cal, throttle_command) if sim is not None
+                else spec_from_args(args, cal, throttle_command))
         devices = open_devices(spec)
         try:
-            if tare and devices.daq is not None:
-                tare_daq(devices.daq)
+            daq = devices.find("daq")
+            if tare and daq is not None:
+                tare_daq(daq)
             yield sim, devices
         finally:
             devices.close()

@@ -67,9 +67,10 @@ def _load(args: argparse.Namespace) -> tuple[BenchCalibration, Path]:
 
 
 def _daq(devices: Devices) -> DaqBoard:
-    if devices.daq is None:
+    daq = devices.find("daq")
+    if not isinstance(daq, DaqBoard):
         raise BenchctlError("tare and calibrate need the DAQ board: --port or --sim")
-    return devices.daq
+    return daq
 
 
 def run_tare(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ import sys
 from rich.console import Console
 
 from benchctl.bench.acquisition import Acquisition
-from benchctl.bench.monitor import run_monitor
+from benchctl.bench.monitor import daq_clock_fit, run_monitor
 from benchctl.bench.simulated import add_sim_options
 from benchctl.cli.bench_args import add_device_options, opened_bench
 
@@ -31,15 +31,15 @@ def run(args: argparse.Namespace) -> int:
     with opened_bench(args, tare=args.tare or args.sim) as (_, devices):
         console = Console(file=sys.stderr if args.json else sys.stdout)
         duration = args.duration if args.duration is not None else (2.0 if args.json else None)
-        with Acquisition(devices.all) as acq:
+        with Acquisition(devices.readers) as acq:
             try:
                 live = run_monitor(devices, acq, duration, console)
             except KeyboardInterrupt:
                 return 0
     if args.json:
         snap = live.snapshot()
-        snap["devices"] = {d.name: d.stats.__dict__ for d in devices.all}
-        fit = devices.daq.sync.fit if devices.daq is not None else None
+        snap["devices"] = {d.name: d.stats.__dict__ for d in devices.readers}
+        fit = daq_clock_fit(devices)
         if fit is not None:
             snap["daq_clock"] = {"drift_ppm": fit.drift_ppm, "residual_s": fit.residual_s,
                                  "span_s": fit.span_s}

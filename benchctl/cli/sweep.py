@@ -53,8 +53,8 @@ def _line(pr: SweepProgress) -> str:
 def execute(plan: Plan, args: argparse.Namespace, console: Console) -> SweepResult:
     """Open the bench, run the plan with a progress bar, close everything."""
     tare = args.tare or (args.sim and not args.calibration)
-    with opened_bench(args, tare) as (sim, devices), RunStore(args.db) as store, \
-            Acquisition(devices.all) as acq, Progress(
+    with opened_bench(args, tare, throttle_command=plan.esc.get("command")) as (sim, devices), \
+            RunStore(args.db) as store, Acquisition(devices.readers) as acq, Progress(
                 TextColumn("step"), MofNCompleteColumn(), BarColumn(), TimeRemainingColumn(),
                 TextColumn("{task.description}"), console=console) as bar:
         tunnel = SimTunnel(sim.set_airspeed) if sim is not None else OperatorTunnel(

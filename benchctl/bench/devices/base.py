@@ -46,6 +46,10 @@ class Device(ABC):
 
     #: short stream name used in sample ``source`` fields and in the monitor
     name: str = "device"
+    #: the device's kind in :data:`~benchctl.bench.devices.registry.DEVICE_KINDS`
+    kind: str = ""
+    #: the sample kinds it produces (``Sample.kind``: "lc", "esc", ...)
+    sample_kinds: tuple[str, ...] = ()
 
     def __init__(self, name: str | None = None, reconnect_interval_s: float = 0.5) -> None:
         if name is not None:
@@ -77,8 +81,13 @@ class Device(ABC):
         self.connected = True
 
     def close(self) -> None:
+        """Disconnect; must not raise."""
         self.connected = False
         self._disconnect()
+
+    def metadata(self) -> dict:
+        """What a run records about this device (identity, calibration); JSON-able."""
+        return {}
 
     def poll(self, timeout: float = 0.05) -> list[Sample]:
         """Samples that arrived within ``timeout``; reconnects when the link is down."""

@@ -12,13 +12,16 @@ own static pressure and temperature (:mod:`models.atmosphere`).
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
+from collections.abc import Sequence
 
 import serial
 
 from benchctl.bench.calibration import BenchCalibration
 from benchctl.bench.devices.serialport import SerialDevice, reason
+from benchctl.bench.devices.throttle import ThrottleOutput, check_throttle, pulse_of_throttle
 from benchctl.bench.timesync import ClockSync, Unwrapper
 from benchctl.errors import DeviceDisconnected, DeviceError
 from benchctl.protocols import bdaq
@@ -38,11 +41,19 @@ from models.atmosphere import air_density, airspeed_from_dynamic_pressure
 BAUDRATE = 921_600
 
 
-class DaqBoard(SerialDevice):
-    """The DAQ board on serial ``port`` (a path such as ``/dev/ttyACM0``)."""
+class DaqBoard(SerialDevice, ThrottleOutput):
+    """The DAQ board on serial ``port`` (a path such as ``/dev/ttyACM0``).
+
+    As a :class:`ThrottleOutput` it drives the ESC's PWM input: throttle 0..1 is a
+    1000..2000 us pulse, :meth:`keep_alive` is the host heartbeat (the board idles and
+    disarms by itself 250 ms after the last host sentence while armed)."""
 
     name = "daq"
+    kind = "daq"
+    sample_kinds = ("lc", "pwr", "rpm", "air", "out", "stat")
     what = "DAQ"
+    output_label = "DAQ"
+    command_name = "pwm"
     baudrate = BAUDRATE
 
     def __init__(
@@ -196,6 +207,13 @@ class DaqBoard(SerialDevice):
             self.hello = s
         return None
 
+    def metadata(self) -> dict:
+        """The calibration in use and the board's HELLO (firmware, board id)."""
+        meta: dict = {"calibration": self.calibration.to_dict()}
+        if self.hello is not None:
+            meta["daq_board"] = dataclasses.asdict(self.hello)
+        return meta
+
     # ---- commands -----------------------------------------------------------------------
     def send(self, name: str, *args: int) -> None:
         """Send one command; raises :class:`DeviceDisconnected` if the port is gone."""
@@ -222,6 +240,20 @@ class DaqBoard(SerialDevice):
 
     def heartbeat(self) -> None:
         self.send("HB")
+
+    # ---- ThrottleOutput -----------------------------------------------------------------
+    def set_throttle(self, fraction: float) -> None:
+        """``fraction`` 0..1 as the pulse 1000..2000 us."""
+        self.set_pulse(pulse_of_throttle(check_throttle(fraction)))
+
+    def keep_alive(self) -> None:
+        """The host heartbeat."""
+        self.heartbeat()
+
+    def idle_confirmed(self, samples: Sequence[Sample]) -> bool:
+        """The board's own OUT sentence reports 1000 us, disarmed."""
+        return any(isinstance(s, OutputSample) and s.source == self.name
+                   and s.pulse_us == bdaq.PULSE_MIN_US and not s.armed for s in samples)
 
     def set_rate(self, hz: int) -> None:
         if hz not in bdaq.SUPPORTED_RATES_HZ:

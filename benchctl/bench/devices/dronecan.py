@@ -4,9 +4,13 @@
 ``slcan``/``/dev/ttyACM0``, ``pcan``/``PCAN_USBBUS1``, ``virtual``/any name, ...), so the
 same driver runs on a real bench and on the simulator. Status messages become
 :class:`~benchctl.samples.EscTelemetrySample` stamped on receipt; ``lost`` counts gaps in
-the 5-bit transfer id of the ESC's Status broadcasts. :meth:`send_throttle` broadcasts a
-``RawCommand``; an ESC stops by itself when these stop for about 0.5 s, so a controller
-must send them continuously (10-50 Hz).
+the 5-bit transfer id of the ESC's Status broadcasts.
+
+As a :class:`~benchctl.bench.devices.throttle.ThrottleOutput`, :meth:`set_throttle`
+broadcasts a ``RawCommand`` with the fraction 0..1 and :meth:`keep_alive` resends the last
+one: an ESC stops by itself when these stop for about 0.5 s, so a controller must send them
+continuously (10-50 Hz). RawCommand has no arming: :meth:`arm` and :meth:`disarm` only
+reset the command that :meth:`keep_alive` repeats to 0.
 """
 
 from __future__ import annotations
@@ -16,15 +20,20 @@ import time
 import can
 
 from benchctl.bench.devices.base import Device
+from benchctl.bench.devices.throttle import ThrottleOutput, check_throttle
 from benchctl.errors import DeviceDisconnected, DeviceError
 from benchctl.protocols import dronecan_esc as dc
 from benchctl.samples import EscTelemetrySample, Sample
 
 
-class DroneCanEsc(Device):
+class DroneCanEsc(Device, ThrottleOutput):
     """The ESC at ``esc_index`` (from any node, or only ``esc_node_id``) on a CAN bus."""
 
     name = "can"
+    kind = "dronecan"
+    sample_kinds = ("esc",)
+    output_label = "DroneCAN"
+    command_name = "dronecan"
 
     def __init__(
         self,
@@ -54,6 +63,7 @@ class DroneCanEsc(Device):
         self._dec = dc.TransferDecoder()
         self._last_tid: int | None = None
         self._tx_tid = 0
+        self._throttle = 0.0
 
     @property
     def where(self) -> str:
@@ -137,8 +147,14 @@ class DroneCanEsc(Device):
     def _read(self, timeout: float) -> list[Sample]:
         return self._receive(timeout)
 
+    def metadata(self) -> dict:
+        """Where the ESC is: interface, channel, ESC index."""
+        return {"dronecan_esc": {"interface": self.interface, "channel": self.channel,
+                                 "esc_index": self.esc_index}}
+
     def send_throttle(self, throttle: float) -> None:
-        """Broadcast a RawCommand with ``throttle`` (0..1) at this ESC's index (others 0)."""
+        """Broadcast one RawCommand with ``throttle`` (0..1) at this ESC's index (others 0)."""
+        throttle = check_throttle(throttle)
         bus = self._bus
         if bus is None or not self.connected:
             raise DeviceDisconnected(f"{self.where}: not connected")
@@ -150,3 +166,22 @@ class DroneCanEsc(Device):
         except can.CanError as exc:
             raise DeviceDisconnected(f"{self.where}: send failed: {exc}") from None
         self._tx_tid = (self._tx_tid + 1) % 32
+
+    # ---- ThrottleOutput -----------------------------------------------------------------
+    def arm(self) -> None:
+        """Nothing on the wire (RawCommand has no arming); :meth:`keep_alive` sends 0."""
+        self._throttle = 0.0
+
+    def set_throttle(self, fraction: float) -> None:
+        """Broadcast ``fraction`` (0..1) now and keep it for :meth:`keep_alive`."""
+        f = check_throttle(fraction)
+        self._throttle = f
+        self.send_throttle(f)
+
+    def keep_alive(self) -> None:
+        """Resend the last command (the ESC stops ~0.5 s after the last one)."""
+        self.send_throttle(self._throttle)
+
+    def disarm(self) -> None:
+        """Nothing on the wire; what :meth:`keep_alive` would repeat is 0 from now on."""
+        self._throttle = 0.0

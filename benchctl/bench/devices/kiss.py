@@ -23,6 +23,8 @@ class KissTelemetry(SerialDevice):
     """KISS telemetry on serial ``port``; ``poles`` converts eRPM to mechanical rpm."""
 
     name = "kiss"
+    kind = "kiss"
+    sample_kinds = ("esc",)
     what = "KISS telemetry"
     baudrate = BAUDRATE
 
