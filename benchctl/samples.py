@@ -5,11 +5,17 @@ axis of the bench (board clocks mapped by :mod:`benchctl.bench.timesync`; device
 clock are stamped on receipt), and ``source``, the device name. Board samples also keep
 the raw board tick ``t_board_us`` (unwrapped) and the receive time ``t_rx`` so that a
 recorded run can be re-aligned offline.
+
+:class:`SteadyPoint` is the bench's central record built from them: the averages of one held
+set point, as the steady-state averager makes it and the run store keeps it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 
@@ -133,3 +139,125 @@ Sample = (
     | EscTelemetrySample
     | LinkEvent
 )
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SteadyPoint:
+    """One held set point: the averages over its dwell window (ARCHITECTURE "Bench steady
+    points"), SI units, the field names are the stored column / CSV / JSON names.
+
+    Each averaged quantity x has its mean ``x`` and its sample standard deviation ``x_std``
+    (ddof 1; NaN with fewer than 2 samples); a quantity without any sample in the window is
+    NaN (``rpm``: 0, the rotor counts as stopped). The airspeed is the one of the mean
+    dynamic pressure, V = sqrt(2 max(mean(dp), 0) / mean(rho)), where the window has pitot
+    samples (:func:`benchctl.bench.steady.average_point`).
+
+    ==========================  ========  ============================================
+    field                       unit      meaning
+    ==========================  ========  ============================================
+    ``pwm_us``                  us        ESC throttle pulse commanded
+    ``prop_diameter_m``         m         the run's propeller diameter
+    ``airspeed_m_s``            m/s       true airspeed (pitot)
+    ``rho_kg_m3``               kg/m^3    air density (pitot board: p / (R T))
+    ``rpm``                     rev/min   optical tach, else the ESC's telemetry rpm
+    ``thrust_n``                N         thrust load cell
+    ``torque_nm``               N m       torque load cell
+    ``voltage_v``, ``current_a``  V, A    power monitor (bus)
+    ``esc_temperature_k``       K         ESC telemetry temperature
+    ``dynamic_pressure_pa``     Pa        pitot dp (None: no pitot sample)
+    ``n_samples``               1         load-cell samples averaged
+    ``n_air_samples``           1         pitot samples averaged (None: none)
+    ``step``                    1         plan step index (None: not from a sweep)
+    ``t_start``, ``t_end``      s         dwell window, host monotonic time
+    ``settle_s``                s         time from the end of the slew to steady
+    ``steady``                  bool      the detector found the point steady
+    ``airspeed_setpoint_m_s``   m/s       the tunnel set point
+    ==========================  ========  ============================================
+
+    ``point["thrust_n"]`` reads a field as the dict the averager returned before did.
+    """
+
+    pwm_us: float
+    pwm_us_std: float | None = None
+    prop_diameter_m: float
+    airspeed_m_s: float
+    airspeed_m_s_std: float
+    rho_kg_m3: float
+    rho_kg_m3_std: float
+    rpm: float
+    rpm_std: float
+    thrust_n: float
+    thrust_n_std: float
+    torque_nm: float
+    torque_nm_std: float
+    voltage_v: float
+    voltage_v_std: float
+    current_a: float
+    current_a_std: float
+    esc_temperature_k: float
+    esc_temperature_k_std: float
+    dynamic_pressure_pa: float | None = None
+    dynamic_pressure_pa_std: float | None = None
+    n_air_samples: int | None = None
+    n_samples: int
+    step: int | None = None
+    t_start: float | None = None
+    t_end: float | None = None
+    settle_s: float | None = None
+    steady: bool | None = None
+    airspeed_setpoint_m_s: float | None = None
+
+    #: fields that are absent from :meth:`to_record` while None
+    OPTIONAL: ClassVar[frozenset[str]] = frozenset({
+        "pwm_us_std", "dynamic_pressure_pa", "dynamic_pressure_pa_std", "n_air_samples",
+        "step", "t_start", "t_end", "settle_s", "steady", "airspeed_setpoint_m_s"})
+    #: counts, stored as floats (as the dict averager wrote them)
+    COUNTS: ClassVar[frozenset[str]] = frozenset({"n_samples", "n_air_samples"})
+
+    def __getitem__(self, key: str) -> object:
+        if key not in _STEADY_FIELDS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def replace(self, **changes: object) -> SteadyPoint:
+        """A copy with ``changes`` (:func:`dataclasses.replace`), e.g. the sweep's
+        ``step``, ``t_start``, ``t_end``, ``settle_s``, ``steady``,
+        ``airspeed_setpoint_m_s``."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+    def to_record(self) -> dict[str, float | int | bool | None]:
+        """The point as one flat record in field order, the form the store writes: optional
+        fields that are None are left out, counts are floats. This is, key for key and value
+        for value, the dict the averager returned before :class:`SteadyPoint`, so the
+        stored rows and every exported file are unchanged."""
+        out: dict[str, float | int | bool | None] = {}
+        for name in _STEADY_FIELDS:
+            v = getattr(self, name)
+            if v is None and name in self.OPTIONAL:
+                continue
+            out[name] = float(v) if name in self.COUNTS else v
+        return out
+
+    @classmethod
+    def from_record(cls, record: Mapping[str, object]) -> SteadyPoint:
+        """A point from a record (a stored row, a dict of the old form): keys that are not
+        fields are ignored; a missing or None required quantity is NaN (a count: 0); a
+        missing optional field is None; counts become ints."""
+        values: dict[str, object] = {}
+        for name in _STEADY_FIELDS:
+            v = record.get(name)
+            if v is None:
+                if name in cls.OPTIONAL:
+                    continue
+                v = 0 if name in cls.COUNTS else math.nan
+            elif name in cls.COUNTS or name == "step":
+                v = int(v)  # type: ignore[call-overload]
+            elif name == "steady":
+                v = bool(v)
+            else:
+                v = float(v)  # type: ignore[arg-type]
+            values[name] = v
+        return cls(**values)  # type: ignore[arg-type]
+
+
+_STEADY_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(SteadyPoint))

@@ -123,3 +123,45 @@ def test_compare_reports_each_source_against_the_model(refdata: Path, tmp_path: 
     assert row["n"] > 100 and row["ct_rmse"] < 0.004 and row["cp_rmse"] < 0.004
     (far,) = json.loads(bc("fit", "--compare", str(model), *other, "--json").stdout)
     assert far["ct_rmse"] > 5 * row["ct_rmse"] and far["cp_rmse"] > 5 * row["cp_rmse"]
+
+
+#: the model ``golden_run`` fitted to with the dict points (see the test below)
+GOLDEN_MODEL_SHA = "00227e5880e553c91dd619a7727d13e5ee2cd84661fdd7a8d540323ace972d62"
+
+
+def _rounded(obj: object) -> object:
+    """``obj`` with floats to 10 significant digits (the fit's last bits depend on BLAS)."""
+    if isinstance(obj, float):
+        return float(f"{obj:.10g}")
+    if isinstance(obj, dict):
+        return {k: _rounded(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_rounded(v) for v in obj]
+    return obj
+
+
+def test_fit_of_a_run_store_reads_steady_points_as_before(tmp_path: Path) -> None:
+    """A run of SteadyPoints fits to the model the dict points gave (sha256 of the model
+    file, recorded with the dict code, floats to 10 digits, the source's path left out),
+    and to the same model as the run's CSV export."""
+    import hashlib
+
+    from tests.test_store import golden_run
+
+    db = tmp_path / "runs.db"
+    golden_run(db)
+    models = {}
+    csv = tmp_path / "p.csv"
+    assert bc("runs", "export", "1", "--db", str(db), "-o", str(csv)).returncode == 0
+    for name, src in (("store", str(db)), ("csv", str(csv))):
+        out = tmp_path / f"{name}.json"
+        r = bc("fit", src, "--rho", "1.2", "-o", str(out))
+        assert r.returncode == 0, r.stderr
+        d = json.loads(out.read_text())
+        assert d["provenance"]["sources"][0]["points"] == 11
+        for s in d["provenance"]["sources"]:
+            s.pop("name"), s.pop("kind")
+        models[name] = d
+    assert models["store"] == models["csv"]
+    text = json.dumps(_rounded(models["store"]), sort_keys=True)
+    assert hashlib.sha256(text.encode()).hexdigest() == GOLDEN_MODEL_SHA

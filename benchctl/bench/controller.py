@@ -30,7 +30,7 @@ from benchctl.bench.steady import Window, average_point, steady_state
 from benchctl.bench.tunnel import AirspeedWait, Tunnel
 from benchctl.errors import BenchctlError, DeviceDisconnected
 from benchctl.plan import Plan, Step
-from benchctl.samples import Sample
+from benchctl.samples import Sample, SteadyPoint
 from benchctl.store.write import RunStore
 
 HEARTBEAT_S = 0.05
@@ -62,7 +62,7 @@ class Progress:
 class SweepResult:
     run_id: int
     status: str  # completed | tripped | aborted | failed
-    points: list[dict]
+    points: list[SteadyPoint]
     trip: Trip | None
     idle_commanded_t: float | None
     settle_s: list[float]
@@ -242,7 +242,7 @@ class SweepController:
             samples, self._sink = self._sink, None
         return [s for s in samples if t0 <= s.t <= t1], t0, t1
 
-    def _step(self, step: Step, points: list[dict], settles: list[float]) -> None:
+    def _step(self, step: Step, points: list[SteadyPoint], settles: list[float]) -> None:
         self.progress.step = step.index
         self.progress.airspeed_setpoint = step.airspeed_m_s
         self._event("step_start", step.index, airspeed_m_s=step.airspeed_m_s,
@@ -258,9 +258,9 @@ class SweepController:
         settles.append(settle_s)
         self.progress.phase = "dwell"
         samples, t_start, t_end = self._collect(step.dwell_s)
-        point = average_point(samples, step.pulse_us, self.plan.prop_diameter_m)
-        point.update(step=step.index, t_start=t_start, t_end=t_end,
-                     settle_s=settle_s, steady=steady, airspeed_setpoint_m_s=step.airspeed_m_s)
+        point = average_point(samples, step.pulse_us, self.plan.prop_diameter_m).replace(
+            step=step.index, t_start=t_start, t_end=t_end,
+            settle_s=settle_s, steady=steady, airspeed_setpoint_m_s=step.airspeed_m_s)
         self.store.add_point(self.run_id, point)
         points.append(point)
         self.progress.points_done += 1
@@ -307,7 +307,7 @@ class SweepController:
         self.store.add_samples(self.run_id, self.acq.drain())
         self._t0 = time.monotonic()
         self._safety = SafetyMonitor(self.plan.limits, self._t0)
-        points: list[dict] = []
+        points: list[SteadyPoint] = []
         settles: list[float] = []
         status, trip = "completed", None
         try:

@@ -4,24 +4,39 @@ A point is steady when, over the last window W, the mean of the second half diff
 mean of the first half by no more than the tolerance, for RPM (relative) and thrust
 (absolute):
 
-    |mean(x[t-W/2, t]) - mean(x[t-W, t-W/2])| <= tol
+    |mean(x[t-W/2, t]) - mean(x[t-W, t-W/2])| <= tol      (RPM: divided by max(|mean|, 1))
 
 The half-window means average out the sample noise (a 1 kHz load cell with 0.02 N noise has
 a half-window mean uncertain by about 0.02 / sqrt(500) N), so the test sees drift (the rotor
-and the tunnel still moving) rather than noise. A window less than 90 % covered by samples
-is not steady.
+and the tunnel still moving) rather than noise: a ramp of slope a gives a difference of
+a W / 2. A window less than 90 % covered by samples (last minus first sample time < 0.9 W)
+is not steady, nor is a window holding a NaN (the half mean is NaN).
+
+Times: the samples carry their own time stamps (host monotonic, :mod:`benchctl.samples`);
+"now", where the window is split, is read from the injected ``clock`` of
+:class:`SteadyDetector` (``time.monotonic`` by default; a simulated clock in tests).
+:func:`average_point` makes the :class:`~benchctl.samples.SteadyPoint` of a dwell window.
 """
 
 from __future__ import annotations
 
+import math
+import time
 from collections import deque
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
+from benchctl.samples import Sample, SteadyPoint
+
+__all__ = ["SteadyDetector", "SteadyPoint", "SteadyState", "Window", "average_point",
+           "steady_state"]
+
 
 class Window:
-    """Samples (t, x) of the last ``span_s`` seconds."""
+    """Samples (t, x) of the last ``span_s`` seconds: adding one at t drops those before
+    t - ``span_s`` (the samples' own time stamps, not the clock)."""
 
     def __init__(self, span_s: float) -> None:
         self.span_s = span_s
@@ -54,6 +69,8 @@ class Window:
 
 @dataclass(frozen=True)
 class SteadyState:
+    """The drift test's verdict and its two measures (relative RPM change, thrust change N)."""
+
     steady: bool
     rpm_change_rel: float
     thrust_change_n: float
@@ -62,7 +79,15 @@ class SteadyState:
 def steady_state(
     rpm: Window, thrust: Window, now: float, rpm_tol: float, thrust_tol_n: float
 ) -> SteadyState:
-    """Apply the two-half-window drift test to RPM and thrust."""
+    """Apply the two-half-window drift test to RPM and thrust at time ``now``.
+
+    Returns
+    -------
+    SteadyState
+        ``steady``: both windows at least 90 % covered and
+        |dRPM| / max(|RPM|, 1) <= ``rpm_tol`` and |dT| <= ``thrust_tol_n`` (dX: second-half
+        mean minus first-half mean); the two changes (inf where a half is empty).
+    """
     r, f = rpm.half_means(now), thrust.half_means(now)
     if r is None or f is None:
         return SteadyState(False, float("inf"), float("inf"))
@@ -72,7 +97,82 @@ def steady_state(
     return SteadyState(covered and d_rpm <= rpm_tol and d_thrust <= thrust_tol_n, d_rpm, d_thrust)
 
 
-def average_point(samples: list, pulse_us: int, prop_diameter_m: float) -> dict[str, float]:
+class SteadyDetector:
+    """The settle phase of one set point: wait at least ``min_s``, then until steady, at most
+    ``max_s`` (times from :meth:`restart`, read on ``clock``).
+
+    Rules, with e = clock() - the restart time:
+
+    - e < ``min_s``: ``"settling"`` (the fixed part of the settle);
+    - ``fixed`` (no detection): ``"steady"`` from e = ``min_s`` on;
+    - :func:`steady_state` holds: ``"steady"``;
+    - e >= ``max_s``: ``"timeout"`` (not steady);
+    - else ``"settling"``.
+
+    Parameters
+    ----------
+    window_s, rpm_tol, thrust_tol_n
+        The window W and the tolerances of :func:`steady_state`.
+    min_s, max_s
+        The shortest and the longest settle, s.
+    fixed
+        True: a fixed settle of ``min_s``, no drift test.
+    clock
+        Host time, s (``time.monotonic``); the samples' stamps must be on the same axis.
+    """
+
+    def __init__(self, window_s: float, rpm_tol: float, thrust_tol_n: float, *,
+                 min_s: float = 0.0, max_s: float = math.inf, fixed: bool = False,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.rpm = Window(window_s)
+        self.thrust = Window(window_s)
+        self.rpm_tol = rpm_tol
+        self.thrust_tol_n = thrust_tol_n
+        self.min_s, self.max_s, self.fixed = min_s, max_s, fixed
+        self.clock = clock
+        self.started = clock()
+
+    @classmethod
+    def from_spec(cls, spec: object, clock: Callable[[], float] = time.monotonic
+                  ) -> SteadyDetector:
+        """From a plan's :class:`~benchctl.plan.SettleSpec` (``fixed_s`` is ``min_s``)."""
+        return cls(spec.window_s, spec.rpm_tol, spec.thrust_tol_n,  # type: ignore[attr-defined]
+                   min_s=spec.fixed_s, max_s=spec.max_s,  # type: ignore[attr-defined]
+                   fixed=spec.mode == "fixed", clock=clock)  # type: ignore[attr-defined]
+
+    def restart(self) -> None:
+        """A new set point: empty windows, the settle time counts from now."""
+        self.rpm.clear()
+        self.thrust.clear()
+        self.started = self.clock()
+
+    def add(self, samples: Iterable[Sample]) -> None:
+        """Take the tach's rpm and the thrust cell's thrust of ``samples`` into the windows."""
+        for s in samples:
+            if s.kind == "lc":
+                self.thrust.add(s.t, s.thrust_n)
+            elif s.kind == "rpm":
+                self.rpm.add(s.t, s.rpm)
+
+    def state(self, now: float | None = None) -> SteadyState:
+        """:func:`steady_state` at ``now`` (default: the clock)."""
+        now = self.clock() if now is None else now
+        return steady_state(self.rpm, self.thrust, now, self.rpm_tol, self.thrust_tol_n)
+
+    def status(self, now: float | None = None) -> str:
+        """``"settling"``, ``"steady"`` or ``"timeout"`` at ``now`` (default: the clock)."""
+        now = self.clock() if now is None else now
+        elapsed = now - self.started
+        if elapsed < self.min_s:
+            return "settling"
+        if self.fixed or self.state(now).steady:
+            return "steady"
+        return "timeout" if elapsed >= self.max_s else "settling"
+
+
+
+def average_point(samples: Iterable[Sample], pulse_us: int,
+                  prop_diameter_m: float) -> SteadyPoint:
     """The steady point of ARCHITECTURE.md from the samples of one dwell window.
 
     Means (and standard deviations ``*_std``, ddof 1) of airspeed and density (pitot),
@@ -81,7 +181,14 @@ def average_point(samples: list, pulse_us: int, prop_diameter_m: float) -> dict[
     load-cell samples averaged. The airspeed is V = sqrt(2 mean(dp) / mean(rho)), from the
     mean dynamic pressure: the mean of per-sample sqrt(2 dp / rho) is biased upwards at low
     speed, where the pressure noise is comparable to dp (at 0 m/s by about 0.2 m/s for a
-    0.3 Pa sensor noise)."""
+    0.3 Pa sensor noise). Tach samples with period 0 (the board's "stopped") are left out.
+
+    Returns
+    -------
+    SteadyPoint
+        Without the sweep's bookkeeping (``step``, ``t_start``, ... are None: the controller
+        adds them with :func:`dataclasses.replace`).
+    """
     cols: dict[str, list[float]] = {k: [] for k in (
         "airspeed_m_s", "rho_kg_m3", "rpm", "thrust_n", "torque_nm", "voltage_v", "current_a",
         "esc_rpm", "esc_temperature_k", "dp")}
@@ -104,19 +211,24 @@ def average_point(samples: list, pulse_us: int, prop_diameter_m: float) -> dict[
             cols["esc_temperature_k"].append(s.temperature_k)
     if not cols["rpm"] and cols["esc_rpm"]:
         cols["rpm"] = cols["esc_rpm"]
-    point: dict[str, float] = {"pwm_us": float(pulse_us), "prop_diameter_m": prop_diameter_m}
+    point: dict[str, float | int] = {"pwm_us": float(pulse_us),
+                                     "prop_diameter_m": prop_diameter_m}
     for k, v in cols.items():
         if k in ("esc_rpm", "dp"):
             continue
-        a = np.asarray(v, dtype=float)
-        point[k] = float(a.mean()) if a.size else (0.0 if k == "rpm" else float("nan"))
-        point[f"{k}_std"] = float(a.std(ddof=1)) if a.size > 1 else float("nan")
+        point[k], point[f"{k}_std"] = _mean_std(v, 0.0 if k == "rpm" else math.nan)
     if cols["dp"]:
-        dp = float(np.mean(cols["dp"]))
+        dp, point["dynamic_pressure_pa_std"] = _mean_std(cols["dp"], math.nan)
         point["dynamic_pressure_pa"] = dp
-        point["dynamic_pressure_pa_std"] = float(np.std(cols["dp"], ddof=1)) if len(
-            cols["dp"]) > 1 else float("nan")
-        point["n_air_samples"] = float(len(cols["dp"]))
+        point["n_air_samples"] = len(cols["dp"])
         point["airspeed_m_s"] = float(np.sqrt(2.0 * max(dp, 0.0) / point["rho_kg_m3"]))
-    point["n_samples"] = float(len(cols["thrust_n"]))
-    return point
+    point["n_samples"] = len(cols["thrust_n"])
+    return SteadyPoint(**point)  # type: ignore[arg-type]
+
+
+def _mean_std(values: list[float], empty: float) -> tuple[float, float]:
+    """(mean, sample standard deviation with ddof 1): ``empty`` and NaN without samples, the
+    standard deviation NaN with one."""
+    a = np.asarray(values, dtype=float)
+    return (float(a.mean()) if a.size else empty,
+            float(a.std(ddof=1)) if a.size > 1 else math.nan)

@@ -6,7 +6,8 @@ Sources, recognised by content (not by name):
   published (Brandt, Deters, Ananda, Dantsker & Selig, UIUC Propeller Database); the
   diameter comes from the name. Static and geometry files are skipped (noted).
 - our steady-point CSV (``benchctl runs export ID --format csv``: ``airspeed_m_s``, ``rpm``,
-  ``thrust_n``, ...), and a run store (``runs.db`` or ``runs.db:ID``; default: the last run);
+  ``thrust_n``, ...), and a run store (``runs.db`` or ``runs.db:ID``; default: the last run),
+  read as :class:`~benchctl.samples.SteadyPoint` records;
 - RCbenchmark / Tyto thrust-stand exports (:mod:`benchctl.io.thrust_stand`).
 
 Dimensional points become coefficients with :func:`models.propulsion.coefficients`.
@@ -14,7 +15,7 @@ Dimensional points become coefficients with :func:`models.propulsion.coefficient
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,12 @@ import pandas as pd
 
 from benchctl.errors import BenchctlError
 from benchctl.io.uiuc import parse_name, read_uiuc_file
+from benchctl.samples import SteadyPoint
 from models.propulsion import CoefficientTable, coefficients
 
 INCH_M = 0.0254
 STEADY_COLUMNS = ("airspeed_m_s", "rho_kg_m3", "rpm", "thrust_n", "torque_nm")
+_FIELDS = tuple(f.name for f in fields(SteadyPoint))
 
 
 @dataclass
@@ -90,11 +93,20 @@ def _run_store(spec: str, diameter_m: float | None, rho: float | None) -> Source
             run_id = int(rid) if rid else int(runs["id"].iloc[-1])
         except ValueError:
             raise BenchctlError(f"{spec}: run id must be a number, got {rid!r}") from None
-        pts = store.points(run_id)
+        pts = store.steady_points(run_id)
         meta = store.metadata(run_id)
     if diameter_m is None:
         diameter_m = (meta.get("prop") or {}).get("diameter_m")
-    return _dimensional(f"{path} run {run_id}", "run-store", pts, diameter_m, rho, [])
+    return _dimensional(f"{path} run {run_id}", "run-store", points_frame(pts), diameter_m,
+                        rho, [])
+
+
+def points_frame(points: list[SteadyPoint]) -> pd.DataFrame:
+    """Steady points as a table, one column per :class:`~benchctl.samples.SteadyPoint`
+    field (in field order); an optional field that no point has is not a column, one that
+    some points lack is NaN there (the stored points table of the run, read typed)."""
+    return pd.DataFrame([p.to_record() for p in points],
+                        columns=list(_FIELDS) if not points else None)
 
 
 def _uiuc(paths: list[Path]) -> Source:

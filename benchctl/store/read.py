@@ -264,6 +264,27 @@ def read_points(conn: sqlite3.Connection, run_id: int) -> pd.DataFrame:
     return typed
 
 
+def read_steady_points(conn: sqlite3.Connection, run_id: int) -> list[_samples.SteadyPoint]:
+    """Points in insertion order as :class:`~benchctl.samples.SteadyPoint`.
+
+    Each row's typed columns and ``extra`` keys make one record for
+    :meth:`SteadyPoint.from_record <benchctl.samples.SteadyPoint.from_record>`: NULL is a
+    missing value (NaN for a measured quantity, None for an optional field); extra keys that
+    are not fields (a writer's own annotations) are left out. A point written with
+    :meth:`RunStore.add_point` comes back equal to itself (NaN where it had NaN).
+    """
+    cur = conn.cursor()
+    cur.row_factory = None
+    cur.execute(f"SELECT {', '.join(POINT_ALL_COLUMNS)}, extra FROM points WHERE run_id = ? "
+                "ORDER BY id", (int(run_id),))
+    out = []
+    for row in cur.fetchall():
+        record: dict[str, Any] = loads(row[-1]) or {}
+        record.update(zip(POINT_ALL_COLUMNS, row[:-1], strict=True))
+        out.append(_samples.SteadyPoint.from_record(record))
+    return out
+
+
 def read_samples(conn: sqlite3.Connection, path: str, run_id: int, kind: str) -> pd.DataFrame:
     table = TABLES_BY_KIND.get(kind)
     if table is None:

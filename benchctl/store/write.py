@@ -1,11 +1,12 @@
 """The run store: one SQLite file (WAL) with every run's metadata, samples, events, points.
 
 Writes are cheap for the caller: :meth:`RunStore.add_samples`, :meth:`~RunStore.add_event`
-and :meth:`~RunStore.add_point` only queue rows. A writer thread commits the queue every
-``flush_interval_s`` (one transaction, ``executemany`` per table) and, in the same
-transaction, refreshes the heartbeat of each of its running runs. A process killed with
-SIGKILL therefore loses at most the last interval's rows; the next :class:`RunStore` opened on
-the file sees the dead pid (or the stale heartbeat) and marks the run ``interrupted``.
+and :meth:`~RunStore.add_point` (a :class:`~benchctl.samples.SteadyPoint`) only queue rows.
+A writer thread commits the queue every ``flush_interval_s`` (one transaction,
+``executemany`` per table) and, in the same transaction, refreshes the heartbeat of each of
+its running runs. A process killed with SIGKILL therefore loses at most the last interval's
+rows; the next :class:`RunStore` opened on the file sees the dead pid (or the stale
+heartbeat) and marks the run ``interrupted``.
 
 Durability: ``journal_mode=WAL`` with ``synchronous=NORMAL`` keeps every committed
 transaction across a process crash; after a power cut the file is still consistent but the
@@ -22,7 +23,7 @@ import sqlite3
 import threading
 import time
 import weakref
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ import pandas as pd
 
 from benchctl import __version__
 from benchctl.errors import BenchctlError
-from benchctl.samples import Sample
+from benchctl.samples import Sample, SteadyPoint
 from benchctl.store import read as rd
 
 FINAL_STATUSES = frozenset({"completed", "tripped", "aborted", "failed"})
@@ -254,14 +255,18 @@ class RunStore:
             self._counter(run_id)[2] += 1
             self._events.append(row)
 
-    def add_point(self, run_id: int, point: dict) -> None:
+    def add_point(self, run_id: int, point: SteadyPoint | Mapping[str, Any]) -> None:
         """Queue one steady point; keys that are not point columns go to ``extra``.
 
-        ``prop_diameter_m`` defaults to the run's prop diameter.
+        ``point`` is a :class:`~benchctl.samples.SteadyPoint` (stored as its
+        :meth:`~benchctl.samples.SteadyPoint.to_record`) or a mapping of column names to
+        values (any other keys are kept in ``extra`` too). ``prop_diameter_m`` defaults to
+        the run's prop diameter.
         """
         self._check_writing(run_id)
-        known = {k: rd.plain(point[k]) for k in rd.POINT_ALL_COLUMNS if k in point}
-        extra = {k: v for k, v in point.items() if k not in known}
+        record = point.to_record() if isinstance(point, SteadyPoint) else point
+        known = {k: rd.plain(record[k]) for k in rd.POINT_ALL_COLUMNS if k in record}
+        extra = {k: v for k, v in record.items() if k not in known}
         if known.get("prop_diameter_m") is None:
             known["prop_diameter_m"] = self._prop_d.get(run_id)
         row = (run_id, *(known.get(k) for k in rd.POINT_ALL_COLUMNS),
@@ -345,7 +350,7 @@ class RunStore:
                         self._commit()
             except BenchctlError:
                 pass  # recorded by _commit; the rows stay queued for the next attempt
-            except Exception as exc:  # noqa: BLE001 - keep the writer alive, report later
+            except Exception as exc:
                 self._error = exc
                 self._failing_since = self._failing_since or time.monotonic()
 
@@ -446,6 +451,12 @@ class RunStore:
         """The steady points: ARCHITECTURE columns, ``*_std``, step, t_start, t_end,
         settle_s, then one column per ``extra`` key."""
         return self._for_run(run_id, rd.read_points, run_id)
+
+    def steady_points(self, run_id: int) -> list[SteadyPoint]:
+        """The steady points as :class:`~benchctl.samples.SteadyPoint`, in insertion order
+        (:func:`~benchctl.store.read.read_steady_points`: extra keys that are not fields
+        are left out; :meth:`points` keeps them)."""
+        return self._for_run(run_id, rd.read_steady_points, run_id)
 
     def samples(self, run_id: int, kind: str) -> pd.DataFrame:
         """Every stored sample of one kind (``lc``, ``pwr``, ``rpm``, ``air``, ``out``,
