@@ -101,7 +101,7 @@ def _calibration(est: WindEstimate) -> tuple[float, float]:
 
 
 def _turn_fixes(log: pd.DataFrame, ref: TurnReference, latency: float
-                ) -> tuple[NDArray[np.float64], ...]:
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """At every GPS fix inside an accepted turn: the horizontal air vector against the turn's
     reference wind (2 columns), the pitot's horizontal part and the AHRS yaw at the fix's
     time (``latency`` before its row)."""

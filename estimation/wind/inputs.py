@@ -108,7 +108,7 @@ def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
         raise LogError(f"{path}: airspeed_m_s never exceeds min_airspeed_m_s = "
                        f"{options.min_airspeed_m_s:g} m/s: no flight to estimate the wind on")
     start = int(first[0])
-    obs = assess(t, euler[:, 2], euler[:, 1], pitot, np.isfinite(gps).all(axis=1), airborne,
+    obs = assess(t, euler[:, 2], euler[:, 1], pitot, np.all(np.isfinite(gps), axis=1), airborne,
                  options.airspeed_scale)
     options = replace(
         options,

@@ -191,6 +191,12 @@ class WindOptions:
         return float(self.min_airspeed_m_s) if self.polar_reset else math.inf
 
     def __post_init__(self) -> None:
+        self._check_numbers()
+        self._check_flags()
+        self._check_choices()
+
+    def _check_numbers(self) -> None:
+        """The scalar options: positive, finite, non-negative."""
         positive = ("gps_vel_std_h_m_s", "gps_vel_std_v_m_s", "airspeed_std_m_s", "aoa_std_rad",
                     "sideslip_std_rad", "accel_std_m_s2_sqrt_s", "wind_walk_h_m_s_sqrt_s",
                     "wind_walk_d_m_s_sqrt_s", "scale_walk_per_sqrt_s",
@@ -212,6 +218,9 @@ class WindOptions:
                 raise ValueError(f"wind option {name} must be a finite number, got {v!r}")
         if self.gps_latency_s < 0 or self.min_airspeed_m_s < 0:
             raise ValueError("wind option gps_latency_s and min_airspeed_m_s must be >= 0")
+
+    def _check_flags(self) -> None:
+        """The probabilities and the true/false (or None) switches."""
         if self.gate_prob is not None and not (isinstance(self.gate_prob, int | float)
                                                and 0.0 < self.gate_prob < 1.0):
             raise ValueError(f"wind option gate_prob must be within (0, 1) or None, got "
@@ -227,6 +236,9 @@ class WindOptions:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"wind option {name} must be true or false, got "
                                  f"{getattr(self, name)!r}")
+
+    def _check_choices(self) -> None:
+        """The walk bounds, the named modes and the adaptation settings."""
         if self.wind_walk_min_m_s_sqrt_s > self.wind_walk_max_m_s_sqrt_s:
             raise ValueError("wind option wind_walk_min_m_s_sqrt_s must not exceed "
                              "wind_walk_max_m_s_sqrt_s")

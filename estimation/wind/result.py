@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, SupportsFloat
 
 import numpy as np
 import pandas as pd
@@ -201,6 +201,6 @@ class WindEstimate:
         }
 
 
-def _num(v: float) -> float | None:
+def _num(v: SupportsFloat) -> float | None:
     v = float(v)
     return v if math.isfinite(v) else None

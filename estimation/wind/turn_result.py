@@ -350,8 +350,8 @@ def compare(reference: TurnReference, t: ArrayLike, wind: ArrayLike,
     ref, ref_cov = reference.wind, reference.wind_cov
     d = est - ref
     m2 = np.full(n, np.nan)
-    for k in np.flatnonzero(count):
-        m2[k] = float(d[k] @ np.linalg.solve(ref_cov[k] + est_cov[k], d[k]))
+    for j in np.flatnonzero(count):
+        m2[j] = float(d[j] @ np.linalg.solve(ref_cov[j] + est_cov[j], d[j]))
     threshold = float(chi2.ppf(confidence, 2))
     return TurnComparison(
         t_start_s=np.array([x.t_start_s for x in reference.turns], dtype=float),

@@ -224,7 +224,8 @@ def centre_covariance(jac: Array, residuals: Array,
     """
     jtj = jac.T @ jac
     plain = float(np.mean(residuals ** 2)) * np.linalg.inv(jtj)
-    e, shift = residuals, np.zeros(2)
+    e: np.ndarray = residuals
+    shift: np.ndarray = np.zeros(2)
     if airspeed_dev is not None:
         theta = np.linalg.solve(jtj, jac.T @ np.nan_to_num(airspeed_dev))
         e, shift = residuals + jac @ theta, -theta[:2]
@@ -286,7 +287,7 @@ def _screen(n: int, duration: float, gap: float, cv: float, rms: float,
 
 def _analyse(w: pd.DataFrame, pitot_rows: Array, direction: int, cfg: dict[str, Any]) -> Turn:
     """Fit, covariance, pitot scale, heading offset and screening of one turn's fixes."""
-    base = {"t_start_s": float(w.t.iloc[0]), "t_end_s": float(w.t.iloc[-1]),
+    base: dict[str, Any] = {"t_start_s": float(w.t.iloc[0]), "t_end_s": float(w.t.iloc[-1]),
             "n_fixes": len(w), "direction": direction}
     if len(w) < 4:
         return Turn(**base, reasons=("few_fixes",))
@@ -302,7 +303,8 @@ def _analyse(w: pd.DataFrame, pitot_rows: Array, direction: int, cfg: dict[str, 
     chi_a = np.arctan2(v[:, 1] - x[1], v[:, 0] - x[0])
     srt = np.sort(chi_a)
     cv = float(np.std(pitot_rows) / np.mean(pitot_rows)) if pitot_rows.size else np.nan
-    fit = {"wind_n": float(x[0]), "wind_e": float(x[1]), "wind_cov": cov[:2, :2],
+    fit: dict[str, Any] = {
+           "wind_n": float(x[0]), "wind_e": float(x[1]), "wind_cov": cov[:2, :2],
            "radius_m_s": float(x[2]), "radius_std_m_s": float(np.sqrt(cov[2, 2])),
            "fit_rms_m_s": float(np.sqrt(np.mean(r ** 2))), "sigma_ratio": ratio,
            "airspeed_shift_n": float(shift[0]), "airspeed_shift_e": float(shift[1]),
