@@ -49,13 +49,13 @@ class BenchSpec:
             raise BenchctlError("no device given: use --sim, --port, --kiss-port or --can-*")
 
 
-def command_names() -> dict[str, str]:
-    """``[esc] command`` value -> the registry kind whose driver it selects."""
-    out: dict[str, str] = {}
+def command_names() -> dict[str, tuple[str, str]]:
+    """``[esc] command`` value -> (registry kind, output label) of the driver it selects."""
+    out: dict[str, tuple[str, str]] = {}
     for kind in DEVICE_KINDS:
         cls = device_class(kind)
         if issubclass(cls, ThrottleOutput) and cls.command_name:
-            out[cls.command_name] = kind
+            out[cls.command_name] = (kind, cls.output_label)
     return out
 
 
@@ -73,10 +73,10 @@ def choose_throttle(
         for out in outputs:
             if out.command_name == command:
                 return out
-        kind = named[command]
+        kind, label = named[command]
         raise BenchctlError(
-            f'[esc] command = "{command}" selects the {device_class(kind).output_label} '
-            f"output, but the bench has no {kind} device")
+            f'[esc] command = "{command}" selects the {label} output, but the bench has no '
+            f"{kind} device")
     return outputs[0] if outputs else None
 
 

@@ -79,7 +79,7 @@ def render(live: LiveReadings, devices: Devices, title: str) -> Group:
         d = dev.stats
         s.add_row(dev.name, "up" if dev.connected else "DOWN", rates, str(d.frames_ok),
                   str(d.frames_bad), str(d.lost), str(d.reconnects))
-    parts: list[object] = [t, s]
+    parts: list[Table | str] = [t, s]
     if devices.find("daq") is not None:
         parts.append(clock_line(devices))
     return Group(*parts)

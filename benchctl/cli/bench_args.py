@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from benchctl.bench.calibration import BenchCalibration
+from benchctl.bench.devices.daq import DaqBoard
 from benchctl.bench.hardware import BenchSpec, Devices, DeviceSpec, open_devices, tare_daq
 from benchctl.bench.simulated import sim_spec, start_sim
 from benchctl.errors import BenchctlError
@@ -69,7 +70,7 @@ def opened_bench(
         devices = open_devices(spec)
         try:
             daq = devices.find("daq")
-            if tare and daq is not None:
+            if tare and isinstance(daq, DaqBoard):
                 tare_daq(daq)
             yield sim, devices
         finally:

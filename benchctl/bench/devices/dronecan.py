@@ -16,6 +16,7 @@ reset the command that :meth:`keep_alive` repeats to 0.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import can
 
@@ -70,7 +71,7 @@ class DroneCanEsc(Device, ThrottleOutput):
         return f"CAN interface {self.interface!r} channel {self.channel!r}"
 
     def _connect(self) -> None:
-        kw = dict(self.bus_kwargs)
+        kw: dict[str, Any] = dict(self.bus_kwargs)
         if self.bitrate is not None and self.interface != "virtual":
             kw["bitrate"] = self.bitrate
         if self.interface == "slcan":

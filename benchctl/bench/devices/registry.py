@@ -10,6 +10,7 @@ is chosen in when the plan names none (the DAQ board first).
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
 from benchctl.bench.devices.base import Device
 from benchctl.errors import BenchctlError
@@ -35,7 +36,8 @@ def device_class(kind: str) -> type[Device]:
 
 def create(kind: str, **options: object) -> Device:
     """A (not yet open) driver of ``kind`` built with ``options``."""
-    return device_class(kind)(**options)
+    cls: Any = device_class(kind)  # each kind's constructor takes its own options
+    return cls(**options)
 
 
 def kind_order(kind: str) -> int:

@@ -85,6 +85,6 @@ class ThrottleOutput(ABC):
         for what, step in steps:
             try:
                 step()
-            except Exception as exc:  # noqa: BLE001 - the next step must still be tried
+            except Exception as exc:  # any failure: the next step must still be tried
                 failures.append(f"{self.output_label} {what} failed: {exc}")
         return failures
