@@ -2,7 +2,13 @@
 
 A limit on quantity x with bounds [x_min, x_max] and hold time h trips at the first sample
 time t for which x has been outside the bounds continuously since t - h (h = 0 trips on the
-first sample outside). Quantities and where they come from:
+first sample outside). The time is each sample's own stamp ``t`` (host monotonic s), so the
+qualification does not depend on when the host gets to look at the sample: the trip is at
+the first sample with t - t_out >= h, t_out the stamp of the first sample of the excursion.
+A sample back inside the bounds ends the excursion. A NaN reading is no evidence either way:
+it neither starts, continues to a trip, nor ends an excursion (the hold keeps counting from
+t_out, and the next finite reading outside trips at once if t - t_out >= h). Quantities and
+where they come from:
 
 =====================  ========================================  ===================
 quantity               sample                                    compared
@@ -24,13 +30,20 @@ host as the other streams: 550 ms; :data:`PROTOCOL_MAX_GAP_S`). A lost link
 (:class:`~benchctl.samples.LinkEvent`) and the board's own failsafe trip at once. A frozen
 sensor trips too: a 24-bit load-cell ADC or a shunt monitor always has a few LSB of noise,
 so the very same raw code for ``stuck_s`` (0.25 s, 250 samples at 1 kHz) means a stuck
-converter or one saturated at full scale.
+converter or one saturated at full scale (50 identical samples at least, so that a slow
+stream is not judged on three readings). A NaN never matches a previous code.
+
+Clocks: the limits and the stuck test use the samples' stamps; the watchdog compares the
+last stamp of each stream with the host's "now", read from the injected ``clock``
+(``time.monotonic`` by default, the time axis of the stamps) unless the caller passes it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable
+import math
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from benchctl.plan import Limit, Limits
@@ -126,9 +139,26 @@ def _raw_codes(s: Sample) -> tuple[tuple[str, float], ...]:
 
 
 class SafetyMonitor:
-    """Feed every sample to :meth:`update`; call :meth:`watchdog` every control tick."""
+    """Feed every sample to :meth:`update`; call :meth:`watchdog` every control tick.
 
-    def __init__(self, limits: Limits, t_start: float, stuck_s: float = 0.25) -> None:
+    Parameters
+    ----------
+    limits
+        The limits, ``watchdog_s`` and ``required_streams``.
+    t_start
+        When the watch starts (host s): each required stream counts as last seen then.
+        Default: ``clock()``.
+    stuck_s
+        How long an identical raw code means a frozen converter.
+    clock
+        Host monotonic time, s, read by :meth:`watchdog` when it is not given ``now``.
+    """
+
+    def __init__(self, limits: Limits, t_start: float | None = None, stuck_s: float = 0.25,
+                 *, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
+        if t_start is None:
+            t_start = clock()
         self.limits = limits
         self._by_quantity: dict[str, list[_Qualified]] = {}
         for lim in limits.limits:
@@ -164,6 +194,8 @@ class SafetyMonitor:
                                 values=dict(self.latest))
             for name, x in _quantities(s):
                 self.latest[name] = x
+                if math.isnan(x):
+                    continue  # no evidence: an excursion neither ends nor trips on it
                 for q in self._by_quantity.get(name, ()):
                     bound = q.bound_broken(x)
                     if bound is None:
@@ -180,11 +212,15 @@ class SafetyMonitor:
                         )
         return None
 
-    def watchdog(self, now: float) -> Trip | None:
-        """A trip if a required stream has been silent for longer than ``watchdog_s``.
+    def watchdog(self, now: float | None = None) -> Trip | None:
+        """A trip if a required stream has been silent for longer than its limit at ``now``
+        (default: ``clock()``): now - last > max(``watchdog_s``, the protocol's longest gap).
 
-        The longest silence of each stream so far is kept in :attr:`longest_silence_s` (how
-        close the run came to a watchdog trip)."""
+        A stream is a sample kind (any device's samples of that kind keep it alive) or
+        ``device.kind`` (only that device's). The longest silence of each stream so far is
+        kept in :attr:`longest_silence_s` (how close the run came to a watchdog trip)."""
+        if now is None:
+            now = self.clock()
         worst = self.longest_silence_s
         for kind, last in self._last_seen.items():
             gap = PROTOCOL_MAX_GAP_S.get(kind.rsplit(".", 1)[-1], 0.0)
