@@ -19,7 +19,7 @@ import time
 import uuid
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import can
 import numpy as np
@@ -57,7 +57,7 @@ class SimConfig:
     faults: list[Fault] = field(default_factory=list)
 
     @classmethod
-    def with_clock(cls, drift_ppm: float, start_us: int, **kw: object) -> SimConfig:
+    def with_clock(cls, drift_ppm: float, start_us: int, **kw: Any) -> SimConfig:
         """A config whose DAQ board clock has the given drift and start."""
         return cls(daq=DaqConfig(clock=BoardClock(start_us, drift_ppm)), **kw)
 
@@ -192,7 +192,7 @@ class SimBench:
                 if use_can and esc is not None:
                     phys.set_duty_command(esc.throttle)
                 else:
-                    phys.set_duty_command(esc_model.duty_of_pulse(daq.driven_pulse_us))
+                    phys.set_duty_command(float(esc_model.duty_of_pulse(daq.driven_pulse_us)))
                 phys.step()
                 t = phys.t_s
                 daq.tick(t)

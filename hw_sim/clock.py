@@ -8,6 +8,9 @@ against which the host's time alignment is measured.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import overload
+
+import numpy as np
 
 WRAP = 1 << 32
 
@@ -32,6 +35,12 @@ class BoardClock:
         """The uint32 value the board sends at ``t_s``."""
         return self.ticks(t_s) % WRAP
 
-    def sim_time(self, ticks: int | float) -> float:
+    @overload
+    def sim_time(self, ticks: float) -> float: ...
+
+    @overload
+    def sim_time(self, ticks: np.ndarray) -> np.ndarray: ...
+
+    def sim_time(self, ticks: float | np.ndarray) -> float | np.ndarray:
         """Simulation time of unwrapped board ``ticks`` (the inverse of :meth:`ticks`)."""
         return (ticks - self.start_us) / self.rate

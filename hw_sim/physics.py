@@ -131,7 +131,7 @@ class BenchPhysics:
         """Advance by ``dt`` (default ``config.dt_s``) and return the new state."""
         c = self.config
         h = c.dt_s if dt is None else dt
-        self.duty = c.esc.slew(self.duty, self.duty_command, h)
+        self.duty = float(c.esc.slew(self.duty, self.duty_command, h))  # scalars in, scalar out
         err = (self.airspeed_setpoint - self.airspeed) / c.tunnel_time_constant_s
         a = min(max(err, -c.tunnel_max_accel_m_s2), c.tunnel_max_accel_m_s2)
         self.airspeed = max(self.airspeed + a * h, 0.0)

@@ -65,7 +65,7 @@ class Capsule:
 
     def ca(self, mach: ArrayLike) -> Array:
         """Axial-force coefficient, linear in the table (held constant beyond its ends)."""
-        return np.interp(mach, self.ca_mach, self.ca_values)
+        return np.interp(np.asarray(mach, dtype=float), self.ca_mach, self.ca_values)
 
 
 def cp_max(mach: ArrayLike, gamma: float = GAMMA_AIR) -> Array:

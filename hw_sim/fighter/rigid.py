@@ -30,6 +30,7 @@ RK4 at ``n_sub`` sub-steps of the log step (sub-step <= 4 ms).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -73,8 +74,9 @@ class RigidModel:
         m, *t = self._tab
         return tuple(float(np.interp(mach, m, x)) for x in t)  # type: ignore[return-value]
 
-    def outputs(self, t: float, y: np.ndarray) -> dict[str, float]:
-        """Forces, controls and the state derivative at ``(t, y)``."""
+    def outputs(self, t: float, y: np.ndarray) -> dict[str, Any]:
+        """Forces, controls and the state derivative at ``(t, y)``: named floats and the
+        derivative array ``"dy"``."""
         cfg, af, g = self.cfg, self.af, self.g
         u, w, q, phi, theta, psi, _pn, _pe, h, p, de, i_n, i_v = y
         m = cfg.mass_kg

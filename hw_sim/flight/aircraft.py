@@ -86,8 +86,8 @@ def aero_forces(af: Airframe, rho: float, airspeed: float, alpha: float,
     ``Z = -D sin a cos b - Y sin a sin b - L cos a``.
     """
     qs = 0.5 * rho * airspeed * airspeed * af.wing_area_m2
-    cl = af.polar.cl(alpha)
-    cd = af.polar.cd(cl)
+    cl = float(af.polar.cl(alpha))  # a scalar alpha gives scalar coefficients
+    cd = float(af.polar.cd(cl))
     cy = af.cy_beta_per_rad * beta
     lift, drag, side = qs * cl, qs * cd, qs * cy
     ca, sa = math.cos(alpha), math.sin(alpha)

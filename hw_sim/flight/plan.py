@@ -141,6 +141,13 @@ def _check_phase(p: Phase) -> None:
         raise PlanError(f"throttle: must be within [0, 1], got {p.throttle}")
     if abs(p.bank_deg) > BANK_LIMIT_DEG:
         raise PlanError(f"bank_deg: must be within +-{BANK_LIMIT_DEG:g} deg, got {p.bank_deg}")
+    _check_kind(p)
+    if p.thermal is not None:
+        _check_thermal(p.kind, p.thermal)
+
+
+def _check_kind(p: Phase) -> None:
+    """The settings each kind of phase requires or forbids."""
     needs = {"glide": ("airspeed_m_s",), "climb": ("airspeed_m_s", "throttle"),
              "circle": ("airspeed_m_s",), "cruise": ()}[p.kind]
     for key in needs:
@@ -157,13 +164,16 @@ def _check_phase(p: Phase) -> None:
             raise PlanError("heading_deg: a circle has no heading")
     elif p.bank_deg != 0.0:
         raise PlanError(f"bank_deg: only circle phases bank, not {p.kind}")
-    if p.thermal is not None:
-        if p.kind != "circle":
-            raise PlanError("thermal: only a circle phase can carry a thermal")
-        if not p.thermal.updraft_m_s > 0 or not p.thermal.radius_m > 0:
-            raise PlanError("thermal: updraft_m_s and radius_m must be > 0")
-        if not p.thermal.rise_s >= 0:
-            raise PlanError("thermal: rise_s must be >= 0")
+
+
+def _check_thermal(kind: str, thermal: ThermalSpec) -> None:
+    """A thermal rides only on a circle, with a positive updraft and radius."""
+    if kind != "circle":
+        raise PlanError("thermal: only a circle phase can carry a thermal")
+    if not thermal.updraft_m_s > 0 or not thermal.radius_m > 0:
+        raise PlanError("thermal: updraft_m_s and radius_m must be > 0")
+    if not thermal.rise_s >= 0:
+        raise PlanError("thermal: rise_s must be >= 0")
 
 
 # --------------------------------------------------------------------------- TOML loading
@@ -207,8 +217,9 @@ def _wind(data: Any) -> WindSpec:
         w20 = W20_BY_NAME_M_S[name]
     if not 0.0 <= w20 <= 40.0:
         raise PlanError(f"wind.turbulence_w20_m_s: must be within [0, 40] m/s, got {w20}")
-    return WindSpec(*(_number(data, k, "wind.", 0.0) or 0.0
-                      for k in ("north_m_s", "east_m_s", "down_m_s")), w20)
+    north, east, down = (_number(data, k, "wind.", 0.0) or 0.0
+                         for k in ("north_m_s", "east_m_s", "down_m_s"))
+    return WindSpec(north, east, down, w20)
 
 
 def _phase(data: Any, where: str) -> Phase:

@@ -29,6 +29,7 @@ import math
 from bisect import bisect_left
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import overload
 
 import numpy as np
 from scipy.optimize import brentq
@@ -115,6 +116,16 @@ class PropulsionPoint:
         return self.omega_rad_s * 60.0 / TWO_PI
 
 
+@overload
+def _residual(omega: float, duty: float, v_axial: float, rho: float,
+              pt: Powertrain, supply: Supply) -> float: ...
+
+
+@overload
+def _residual(omega: np.ndarray, duty: float, v_axial: float, rho: float,
+              pt: Powertrain, supply: Supply) -> np.ndarray: ...
+
+
 def _residual(omega: float | np.ndarray, duty: float, v_axial: float, rho: float,
               pt: Powertrain, supply: Supply) -> float | np.ndarray:
     """``Q_motor - Q_prop`` in N m at the shaft speed(s) ``omega``: a float for a float (the
@@ -158,7 +169,7 @@ def _torque_rises_with_speed(c: PropellerCoefficients) -> tuple[bool, bool]:
     p = np.polynomial.Polynomial([(2 - k) * ck for k, ck in enumerate(c.cp)])
     crit = np.clip(p.deriv().roots().real, 0.0, c.j_max)
     at = np.concatenate(([0.0, c.j_max], crit))
-    return bool(np.all(p(at) > 0.0)), c.cp_of(c.j_max) >= 0.0
+    return bool(np.all(p(at) > 0.0)), bool(c.cp_of(c.j_max) >= 0.0)
 
 
 def _residual_falls(pt: Powertrain, v_axial: float, omega_lo: float) -> bool:
