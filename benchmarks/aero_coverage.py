@@ -26,12 +26,13 @@ import time
 import numpy as np
 
 from estimation.aero import identify
+from estimation.propulsion import fit_propulsion
 from hw_sim.bench import SimConfig as BenchSimConfig
 from hw_sim.flight import Phase, Plan, SimConfig, WindSpec, aircraft_data, simulate
 from hw_sim.flight.wind import W20_BY_NAME_M_S
 from hw_sim.physics import BenchConfig
 from hw_sim.steady_points import steady_points
-from models.propulsion import PropulsionModel, coefficients, fit_propulsion
+from models.propulsion import PropulsionModel, coefficients
 from models.supply import Supply
 
 GLIDE_SPEEDS = (9.5, 10.5, 11.5, 12.5, 14.0, 15.5, 17.0, 19.0)

@@ -2,8 +2,8 @@
 
 Each seed: the steady points of a 6 airspeed x 8 throttle grid from
 :func:`hw_sim.steady_points.steady_points` (the simulator's physics, the DAQ board's noise
-averaged over a 0.5 s dwell), fitted with :func:`models.propulsion.fit_propulsion` (rpm
-term) and :func:`models.motor_fit.fit_motor`. Printed: the fraction of seeds whose estimate
+averaged over a 0.5 s dwell), fitted with :func:`estimation.propulsion.fit_propulsion` (rpm
+term) and :func:`estimation.propulsion.fit_motor`. Printed: the fraction of seeds whose estimate
 lies within 2 reported standard errors of the simulator's value, and the mean and spread of
 z = (estimate - truth) / se (1 and 0 for honest error bars).
 
@@ -16,12 +16,12 @@ import argparse
 
 import numpy as np
 
+from estimation.propulsion import fit_motor, fit_propulsion
 from hw_sim.steady_points import steady_points
 from models.motor import DEFAULT_MOTOR
-from models.motor_fit import fit_motor
 from models.propeller import APCE_10X7
 from models.propeller import APCE_10X7_DIAMETER_M as D
-from models.propulsion import PropulsionModel, coefficients, fit_propulsion
+from models.propulsion import PropulsionModel, coefficients
 
 AIRSPEEDS = [0.0, 3.0, 6.0, 9.0, 12.0, 15.0]
 PULSES = [1250, 1350, 1450, 1550, 1650, 1750, 1850, 1950]

@@ -1,8 +1,9 @@
 """Fitting 10,000 steady points with uncertainties: time of benchctl's propulsion fit.
 
 Synthetic points from the simulator's APC 10x7 polynomials at 3000-9000 rpm with 0.5 %
-noise go through ``models.propulsion.coefficients`` and ``fit_propulsion`` (CT, CP and
-eta_total with the rpm term, BIC degree choice, statsmodels standard errors). Reference:
+noise go through ``models.propulsion.coefficients`` and
+``estimation.propulsion.fit_propulsion`` (CT, CP and eta_total with the rpm term, BIC degree
+choice, statsmodels standard errors). Reference:
 ``numpy.polyfit`` of CT and CP on J alone (no uncertainties), timed side by side.
 
     python benchmarks/fit_speed.py [--points 10000] [--repeat 5]
@@ -15,8 +16,9 @@ import time
 
 import numpy as np
 
+from estimation.propulsion import fit_propulsion
 from models.propeller import APCE_10X7
-from models.propulsion import coefficients, fit_propulsion
+from models.propulsion import coefficients
 
 
 def main() -> int:

@@ -26,9 +26,9 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchctl.cli.fit import fit_sources  # noqa: E402
-from benchctl.io.fit_inputs import load_sources  # noqa: E402
-from models.operating_point import operating_point  # noqa: E402
+from benchctl.cli.fit import fit_sources
+from benchctl.io.fit_inputs import load_sources
+from models.operating_point import operating_point
 
 DIAMETER_M, RHO = 0.4064, 1.2
 G = 9.80665

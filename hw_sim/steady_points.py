@@ -3,8 +3,12 @@
 A sweep on :class:`hw_sim.bench.SimBench` runs in real time over the real transports (the
 end-to-end path). For statistics over many seeds (does a fit's reported uncertainty cover
 the truth about 95 % of the time?) this module gives the same steady points in milliseconds:
-for each set point the equilibrium of the same models (:func:`models.drivetrain.
-shaft_acceleration` = 0, solved for omega with Brent's method), then the averages the DAQ
+for each set point the equilibrium of the same models (:func:`models.equilibrium.
+rotor_equilibrium`: ``Q_motor(omega) = Q_prop(omega)`` in ``[1, 1.05 Kv V_oc]`` rad/s, the
+highest stable root; until issue 15 Brent's method on that bracket, which gives the same
+speed wherever the balance has one root, i.e. everywhere but at duty <= 0.05 in an airflow of
+13 m/s or more on the default bench, where the propeller windmills and Brent returned the
+stopped rotor or the motor's low root), then the averages the DAQ
 board would report over a dwell of ``dwell_s``: each measured quantity is the truth plus the
 mean of ``n`` independent samples of the board's noise (:class:`hw_sim.daq_board.DaqConfig`),
 i.e. ``x_meas = x + N(0, sigma / sqrt(n))``:
@@ -25,24 +29,24 @@ import math
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq
 
-from hw_sim.bench import SimConfig
+from hw_sim.bench import BenchConfig, SimConfig
 from models.atmosphere import air_density
-from models.drivetrain import electrical_state, shaft_acceleration
+from models.equilibrium import RotorEquilibrium, rotor_equilibrium
 
 AIR_RATE_HZ = 100.0
 
 
-def _equilibrium_omega(cfg, duty: float, airspeed: float, rho: float) -> float:
-    b = cfg.bench
-    f = (lambda w: float(shaft_acceleration(duty, w, airspeed, rho, b.motor, b.esc, b.supply,  # noqa: E731
-                                            b.propeller)))
-    hi = b.motor.kv_rad_s_per_v * b.supply.open_circuit_v * 1.05
-    lo = 1.0
-    if f(lo) <= 0.0:
-        return 0.0
-    return float(brentq(f, lo, hi, xtol=1e-9))
+def equilibria(bench: BenchConfig, airspeeds_m_s: list[float], pulses_us: list[float],
+               rho_kg_m3: float) -> RotorEquilibrium:
+    """The steady state of every (airspeed, pulse) of the grid, airspeed-major (arrays)."""
+    v, pulse = (a.ravel() for a in np.meshgrid(np.asarray(airspeeds_m_s, dtype=np.float64),
+                                               np.asarray(pulses_us, dtype=np.float64),
+                                               indexing="ij"))
+    duty = np.asarray(bench.esc.duty_of_pulse(pulse), dtype=np.float64)
+    hi = bench.motor.kv_rad_s_per_v * bench.supply.open_circuit_v * 1.05
+    return rotor_equilibrium(duty, v, rho_kg_m3, bench.motor, bench.esc, bench.supply,
+                             bench.propeller, bracket=(1.0, hi))
 
 
 def steady_points(
@@ -68,18 +72,20 @@ def steady_points(
     n_air = max(1, round(dwell_s * AIR_RATE_HZ))
     truth, meas = [], []
     d_m = b.propeller.diameter_m
+    eq = equilibria(b, airspeeds_m_s, pulses_us, rho)
+    el = eq.electrical
+    i = -1
     for v in airspeeds_m_s:
         for pulse in pulses_us:
-            duty = float(b.esc.duty_of_pulse(pulse))
-            w = _equilibrium_omega(cfg, duty, v, rho)
-            el = electrical_state(duty, w, b.motor, b.esc, b.supply)
-            n_s = w / (2.0 * math.pi)
+            i += 1
+            n_s = float(eq.omega_rad_s[i]) / (2.0 * math.pi)
             t = {
                 "airspeed_m_s": v, "rho_kg_m3": rho, "pwm_us": float(pulse),
-                "rpm": 60.0 * n_s, "thrust_n": float(b.propeller.thrust_n(rho, n_s, v)),
-                "torque_nm": float(el.motor_torque_nm), "voltage_v": float(el.bus_voltage_v),
-                "current_a": float(el.bus_current_a), "n_samples": n,
-                "prop_diameter_m": d_m, "duty": duty,
+                "rpm": 60.0 * n_s, "thrust_n": float(eq.thrust_n[i]),
+                "torque_nm": float(el.motor_torque_nm[i]),
+                "voltage_v": float(el.bus_voltage_v[i]),
+                "current_a": float(el.bus_current_a[i]), "n_samples": n,
+                "prop_diameter_m": d_m, "duty": float(b.esc.duty_of_pulse(pulse)),
             }
             truth.append(t)
             m = dict(t)

@@ -1,6 +1,9 @@
 """Pure-physics models of the bench: atmosphere, propeller, motor, ESC, supply, drivetrain.
 
-SI units throughout; no I/O. Depends only on numpy.
+SI units throughout; no I/O and no fitting (the fits and the model file are in
+:mod:`estimation.propulsion`). Depends on numpy, and on scipy.stats for the t quantile of
+:meth:`models.curvefit.CurveFit.predict_band`. The rotor equilibrium of every user (plan
+preview, simulator steady points, operating point) is :mod:`models.equilibrium`.
 """
 
 from models.atmosphere import AtmosphereState, air_density, airspeed_from_dynamic_pressure, isa

@@ -1,4 +1,4 @@
-"""Least-squares coefficient curves c(J) and c(J, rpm) with their uncertainty.
+"""Coefficient curves c(J) and c(J, rpm) with their uncertainty: evaluation (no fitting).
 
 Curve forms (``r = (rpm - rpm_ref) / 1000``)::
 
@@ -13,7 +13,9 @@ vol-1 apce_11x7 it leaves RMSE(eta) = 0.019; letting every coefficient vary line
 rpm brings it to 0.006. With every point at J = 0 (a static thrust stand) the form is
 ``poly_j_rpm`` of degree 0, ``c = a_0 + b_0 r``.
 
-Degree selection: the degree d in [2, 7] with the lowest Bayesian information criterion
+The curves are fitted by :func:`estimation.propulsion.curvefit.fit_coefficient`, which
+documents the fit: degree selection, least squares and covariance (summarised here). Degree
+selection: the degree d in [2, 7] with the lowest Bayesian information criterion
 BIC = -2 ln L + p ln n [Sch78]_ (Gaussian errors), among degrees whose parameter count p
 satisfies n >= 4 p. Coefficients come from ordinary (or weighted) least squares in
 statsmodels [SP10]_ with the classical covariance. On the simulator this covariance covers
@@ -36,7 +38,6 @@ References
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,9 +47,6 @@ from scipy import stats
 
 from models._validate import FloatOrArray, out
 
-MIN_DEGREE = 2
-MAX_DEGREE = 7
-POINTS_PER_PARAMETER = 4
 RPM_SCALE = 1000.0
 
 Array = NDArray[np.float64]
@@ -106,12 +104,12 @@ class CurveFit:
         jj = np.asarray(j, dtype=np.float64)
         _check_range("j", jj, self.j_range, extrapolate)
         if self.form == "poly_j":
-            return _design(jj, None, self.degree)
+            return design_matrix(jj, None, self.degree)
         r = np.asarray(self.rpm_ref if rpm is None else rpm, dtype=np.float64)
         if rpm is not None and self.rpm_range is not None:
             _check_range("rpm", r, self.rpm_range, extrapolate)
         jj, r = np.broadcast_arrays(jj, r)
-        return _design(jj, (r - float(self.rpm_ref or 0.0)) / RPM_SCALE, self.degree)
+        return design_matrix(jj, (r - float(self.rpm_ref or 0.0)) / RPM_SCALE, self.degree)
 
     def predict(
         self, j: ArrayLike, rpm: ArrayLike | None = None, *, extrapolate: bool = False
@@ -160,8 +158,8 @@ class CurveFit:
               for k in ("r2", "rmse", "bic", "n", "dof")}
         rr, ref = data.get("rpm_range"), data.get("rpm_ref")
         fit = cls(
-            form=str(d["form"]), degree=int(d["degree"]), coefficients=_floats(d["coefficients"]),
-            stderr=_floats(d["stderr"]), covariance=tuple(_floats(r) for r in d["covariance"]),
+            form=str(d["form"]), degree=int(d["degree"]), coefficients=as_floats(d["coefficients"]),
+            stderr=as_floats(d["stderr"]), covariance=tuple(as_floats(r) for r in d["covariance"]),
             r2=float(st["r2"]), rmse=float(st["rmse"]), bic=float(st["bic"]), n=int(st["n"]),
             dof=int(st["dof"]), j_range=pair(d["j_range"]), rpm_range=pair(rr) if rr else None,
             rpm_ref=None if ref is None else float(ref))
@@ -175,7 +173,7 @@ class CurveFit:
         return fit
 
 
-def _floats(v: Any) -> tuple[float, ...]:
+def as_floats(v: Any) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
@@ -203,83 +201,7 @@ def _check_range(name: str, v: Array, rng: tuple[float, float], extrapolate: boo
             " pass extrapolate=True to evaluate anyway")
 
 
-def _design(j: Array, r: Array | None, degree: int) -> Array:
+def design_matrix(j: Array, r: Array | None, degree: int) -> Array:
     """Columns J^0..J^d, then r J^0..r J^d when r is given."""
     cols = np.stack([j**k for k in range(degree + 1)], axis=-1)
     return cols if r is None else np.concatenate([cols, cols * r[..., None]], axis=-1)
-
-
-def fit_coefficient(
-    j: ArrayLike, c: ArrayLike, degree: int | None = None, rpm: ArrayLike | None = None,
-    weights: ArrayLike | None = None,
-) -> CurveFit:
-    """Least-squares fit of c(J) (``poly_j``) or c(J, rpm) (``poly_j_rpm``).
-
-    Parameters
-    ----------
-    j, c : array_like
-        Advance ratio and coefficient values (finite, one shape).
-    degree : int, optional
-        Polynomial degree in J; None selects it by BIC over [2, 7] with n >= 4 p.
-    rpm : array_like, optional
-        Per-point rpm; with two or more distinct values the RPM term ``(a_k + b_k r)`` is
-        fitted, with one value it is dropped (form ``poly_j``).
-    weights : array_like, optional
-        WLS weights (proportional to 1/variance); ordinary least squares if None.
-
-    Returns
-    -------
-    CurveFit
-        RMSE is of the unweighted residuals. Raises ValueError for bad shapes, non-finite
-        values or too few points for the requested model.
-    """
-    arrs = same_shape({"j": j, "c": c, "rpm": np.nan if rpm is None else rpm,
-                        "weights": 1.0 if weights is None else weights})
-    jj, cc = arrs["j"].ravel(), arrs["c"].ravel()
-    for name in ("j", "c", "weights") + (() if rpm is None else ("rpm",)):
-        if not np.all(np.isfinite(arrs[name])):
-            raise ValueError(f"{name} must be finite")
-    if weights is not None and not np.all(arrs["weights"] > 0.0):
-        raise ValueError("weights must be > 0")
-    use_rpm = rpm is not None and np.unique(arrs["rpm"]).size >= 2
-    rr = arrs["rpm"].ravel()
-    rpm_ref = float(np.median(rr)) if use_rpm else None
-    r = (rr - rpm_ref) / RPM_SCALE if use_rpm else None
-    per = 2 if use_rpm else 1
-    n, w = jj.size, arrs["weights"].ravel()
-    if degree is not None:
-        if degree < 0 or (degree + 1) * per >= n:
-            raise ValueError(f"degree={degree}: needs more than {(degree + 1) * per} points")
-        candidates = [int(degree)]
-    else:
-        candidates = [d for d in range(MIN_DEGREE, MAX_DEGREE + 1)
-                      if n >= POINTS_PER_PARAMETER * (d + 1) * per]
-        if not candidates:
-            if (MIN_DEGREE + 1) * per >= n:
-                raise ValueError(f"{n} points are too few for a degree-{MIN_DEGREE} fit")
-            candidates = [MIN_DEGREE]
-    # Rank the candidates with a plain least-squares solve (BIC = n ln(RSS_w / n) + p ln n
-    # has the argmin of statsmodels' -2 ln L + p ln n), then fit the chosen one in statsmodels.
-    sw = np.sqrt(w)
-    bic = []
-    for d in candidates:
-        xw = _design(jj, r, d) * sw[:, None]
-        beta = np.linalg.lstsq(xw, cc * sw, rcond=None)[0]
-        rss = max(float(np.sum((cc * sw - xw @ beta) ** 2)), 1e-300)
-        bic.append(n * math.log(rss / n) + xw.shape[1] * math.log(n))
-    d = candidates[int(np.argmin(bic))]
-    x = _design(jj, r, d)
-    import statsmodels.api as sm  # here: its 0.7 s import is not the command line's start-up
-
-    res = (sm.OLS(cc, x) if weights is None else sm.WLS(cc, x, weights=w)).fit()
-    resid, cov = cc - res.fittedvalues, np.asarray(res.cov_params())
-    return CurveFit(
-        form="poly_j_rpm" if use_rpm else "poly_j", degree=d,
-        coefficients=_floats(res.params), stderr=_floats(res.bse),
-        covariance=tuple(_floats(row) for row in cov),
-        r2=float(res.rsquared), rmse=float(np.sqrt(np.mean(resid**2))), bic=float(res.bic),
-        n=int(n), dof=int(round(res.df_resid)),
-        j_range=(float(jj.min()), float(jj.max())),
-        rpm_range=(float(rr.min()), float(rr.max())) if use_rpm else None,
-        rpm_ref=rpm_ref,
-    )

@@ -22,9 +22,12 @@ motor's torque equals the propeller's,
 voltage, as a flight log's battery voltage is); the supply/ESC/motor network is the one of
 :func:`models.drivetrain.electrical_state` (motoring branch; the ESC is taken as
 non-regenerative, so ``I_m >= 0``). ``f`` falls with omega (the motor's torque falls and the
-propeller's rises), so the root is unique; it is found by bisection between the speeds the
-model covers (J and rpm inside the fitted ranges, omega below the free-run speed). Points
-whose root lies outside are NaN and ``in_range`` False: flagged, never extrapolated.
+propeller's rises), so the root is unique; it is found by the shared equilibrium solver
+(:func:`models.equilibrium.solve_balance`, the highest stable root, ``SAMPLES`` speeds
+sampled: they only choose among roots should a fit make ``f`` rise somewhere) between the
+speeds the model covers (J and rpm inside the fitted ranges, omega below the free-run speed)
+where ``f`` is positive at the lowest and not at the highest of them. Points whose root lies
+outside are NaN and ``in_range`` False: flagged, never extrapolated.
 
 Uncertainty: the delta method through the implicit function theorem,
 ``d omega / d theta = -f_theta / f_omega`` and ``dy/dtheta = y_theta + y_omega d omega/d theta``
@@ -43,14 +46,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models._roots import bisect_falling
 from models.curvefit import CurveFit
+from models.equilibrium import solve_balance
 from models.propulsion import PropulsionModel
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 #: Relative step of the central differences (of a parameter's size or its sigma).
 DIFF_STEP = 1e-6
+#: Speeds sampled in the covered range by the equilibrium solver (the root is unique there).
+SAMPLES = 64
 
 
 @dataclass(frozen=True)
@@ -248,8 +253,9 @@ def operating_point(
     ok = (duty > 0) & (w_hi > w_lo)
     a, b = np.where(ok, w_lo, 1.0), np.where(ok, w_hi, 2.0)
     ok &= (drive.outputs(a, p0, *args)[0] > 0) & (drive.outputs(b, p0, *args)[0] <= 0)
-    w = bisect_falling(lambda x: drive.outputs(x, p0, *args)[0], a, b)
-    w = np.where(ok, w, 0.5 * (a + b))
+    root = solve_balance(lambda x: drive.outputs(x, p0, *args)[0], a, b, samples=SAMPLES)
+    ok &= root.found
+    w = np.where(ok, root.omega_rad_s, 0.5 * (a + b))
     _, thrust, torque, i_bus = drive.outputs(w, p0, *args)
     rpm_std, t_std, i_std = _uncertainty(drive, w, args)
     v_bus = drive.network(w, p0, duty, v_s, r_s)[2]

@@ -6,31 +6,32 @@ Definitions (n = rpm / 60 in rev/s, omega = 2 pi n, D in m, V in m/s, rho in kg/
     CP = P / (rho n^3 D^5) = 2 pi CQ  (P = Q omega),  eta_prop = J CT / CP = T V / (Q omega),
     eta_motor_esc = Q omega / (V_el I),                eta_total = T V / (V_el I)
 
-The curves are fitted by :func:`models.curvefit.fit_coefficient` (polynomials in J, with an
-optional first-order rpm term; degree by BIC; HC3 covariance), the motor constants by
-:func:`models.motor_fit.fit_motor`. A model may lack parts the data cannot give: CP and
-eta without a torque column (``cp_fit`` None), eta_total without electrical data, the motor
-constants without throttle pulses; a static stand (every point at J = 0) gives CT0 and CP0
-as functions of rpm and a ``j_range`` of [0, 0].
+The curves are fitted by :func:`estimation.propulsion.fit_propulsion` (polynomials in J,
+with an optional first-order rpm term; degree by BIC), the motor constants by
+:func:`estimation.propulsion.fit_motor`; the model file (JSON) is read and written by
+:func:`estimation.propulsion.load_model` and :func:`estimation.propulsion.save_model` from
+the dict of :meth:`PropulsionModel.to_dict` / :meth:`PropulsionModel.from_dict`: this module
+evaluates, it neither fits nor does I/O (issue 15). A model may lack parts the data cannot
+give: CP and eta without a torque column (``cp_fit`` None), eta_total without electrical
+data, the motor constants without throttle pulses; a static stand (every point at J = 0)
+gives CT0 and CP0 as functions of rpm and a ``j_range`` of [0, 0].
 """
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from models._validate import FloatOrArray, out
-from models.curvefit import Array, CurveFit, fit_coefficient, get_key, pair, same_shape
+from models.curvefit import Array, CurveFit, get_key, pair, same_shape
 from models.motor_fit import MotorFit
 
-__all__ = ["SCHEMA", "CoefficientTable", "CurveFit", "PropulsionModel", "coefficients",
-           "fit_coefficient", "fit_propulsion"]
+__all__ = ["SCHEMA", "STATIC_J", "CoefficientTable", "CurveFit", "PropulsionModel",
+           "coefficients"]
 
 SCHEMA = "benchctl.propulsion/1"
 STATIC_J = 0.02  # every point below this advance ratio: a static stand
@@ -136,7 +137,8 @@ class PropulsionModel:
     (NaN where CP <= 0). All take an optional ``rpm`` (default: each fit's ``rpm_ref``) and
     refuse a J outside ``j_range`` unless ``extrapolate=True``. ``cp_fit`` is None for
     thrust-only data (no torque), ``eta_total_fit`` without electrical data, ``motor_fit``
-    without throttle pulses; :attr:`missing` names what is absent.
+    without throttle pulses; :attr:`missing` names what is absent. The file form:
+    :func:`estimation.propulsion.load_model` / :func:`estimation.propulsion.save_model`.
     """
 
     prop_diameter_m: float
@@ -234,76 +236,3 @@ class PropulsionModel:
             raise ValueError(f"{source}: malformed propulsion model ({exc})") from exc
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from exc
-
-    def save(self, path: str | Path) -> None:
-        """Write the JSON model file."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
-
-    @classmethod
-    def load(cls, path: str | Path) -> PropulsionModel:
-        """Read a JSON model file; ValueError naming the file and key if malformed."""
-        try:
-            data = json.loads(Path(path).read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: not JSON ({exc})") from exc
-        return cls.from_dict(data, source=str(path))
-
-
-def fit_propulsion(
-    table: CoefficientTable, diameter_m: float, rpm: ArrayLike | None = None,
-    provenance: dict[str, Any] | None = None, ct_min: float = 0.01, degree: int | None = None,
-    motor_fit: MotorFit | None = None,
-) -> PropulsionModel:
-    """Fit CT(J), CP(J) (and eta_total(J) where electrical data exist) to a table.
-
-    Only points with finite J, CT and CT > ``ct_min`` are fitted: near and beyond the
-    zero-thrust J (windmilling) CT and CP change sign, eta = J CT / CP is ill-conditioned and
-    the flight use never needs those points, so they are kept out and the model's
-    ``j_range`` ends where CT > ``ct_min`` ends. CP is fitted on the same points where it is
-    finite (none: a thrust-only model); eta_total (same form and degree rule) where it is
-    finite, if there are at least 8 such points. When every point is static (J below
-    ``STATIC_J``) CT and CP are fitted as ``a_0 + b_0 (rpm - rpm_ref) / 1000`` (degree 0),
-    the ``j_range`` is [0, 0] and eta_total is not fitted (it is 0 at V = 0).
-
-    Parameters
-    ----------
-    table : CoefficientTable
-    diameter_m : float
-        Propeller diameter, stored in the model.
-    rpm : array_like, optional
-        Per-point rpm to fit the RPM term (e.g. ``table.rpm``); None fits curves of J only.
-    provenance, ct_min, degree
-        Source-data description stored in the file; lower CT bound of the fitted points;
-        fixed polynomial degree (None: BIC, see :func:`fit_coefficient`).
-    motor_fit : MotorFit, optional
-        Motor constants fitted to the same data (:func:`models.motor_fit.fit_motor`).
-    """
-    if not (math.isfinite(diameter_m) and diameter_m > 0.0):
-        raise ValueError(f"diameter_m must be > 0, got {diameter_m!r}")
-    r_all = None if rpm is None else np.broadcast_to(np.asarray(rpm, float), table.j.shape)
-    mask = np.isfinite(table.j) & np.isfinite(table.ct)
-    mask &= np.where(np.isfinite(table.ct), table.ct, -np.inf) > ct_min
-    if r_all is not None:
-        mask &= np.isfinite(r_all)
-    if not np.any(mask):
-        raise ValueError(f"no point with finite J and CT > {ct_min}")
-    static = bool(np.max(table.j[mask]) <= STATIC_J)
-    if static:
-        if r_all is None:
-            raise ValueError("static data (J = 0): the rpm of each point is needed")
-        degree = 0
-
-    def fit(values: Array, where: Array) -> CurveFit:
-        c = fit_coefficient(table.j[where], values[where], degree,
-                            None if r_all is None else r_all[where])
-        return replace(c, j_range=(0.0, 0.0)) if static else c
-
-    ct_fit = fit(table.ct, mask)
-    m_cp = mask & np.isfinite(table.cp)
-    cp_fit = fit(table.cp, m_cp) if np.count_nonzero(m_cp) >= 2 else None
-    m_el = mask & np.isfinite(table.eta_total)
-    eta_total_fit = None if static or np.count_nonzero(m_el) < 8 else fit(table.eta_total, m_el)
-    return PropulsionModel(
-        prop_diameter_m=float(diameter_m), j_range=ct_fit.j_range, ct_fit=ct_fit,
-        cp_fit=cp_fit, eta_total_fit=eta_total_fit,
-        provenance={"ct_min": ct_min, **(provenance or {})}, motor_fit=motor_fit)

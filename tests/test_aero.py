@@ -19,6 +19,7 @@ import pytest
 from benchctl import cli
 from estimation.aero import identify, load_aircraft
 from estimation.logs import read
+from estimation.propulsion import fit_motor, fit_propulsion, load_model, save_model
 from hw_sim.bench import SimConfig as BenchSimConfig
 from hw_sim.flight import (
     FlightRun,
@@ -34,8 +35,7 @@ from hw_sim.flight import (
 from hw_sim.flight.wind import W20_BY_NAME_M_S
 from hw_sim.physics import BenchConfig
 from hw_sim.steady_points import steady_points
-from models.motor_fit import fit_motor
-from models.propulsion import PropulsionModel, coefficients, fit_propulsion
+from models.propulsion import PropulsionModel, coefficients
 from models.supply import Supply
 
 CFG = SimConfig()
@@ -214,7 +214,7 @@ def test_cli_on_a_simulated_flight(calm, model: PropulsionModel, tmp_path: Path,
     log, ac, mj = tmp_path / "log.csv", tmp_path / "aircraft.toml", tmp_path / "model.json"
     write(run, log)
     ac.write_text(aircraft_toml(run))
-    bench_model(1000).save(mj)
+    save_model(bench_model(1000), mj)
     out, png = tmp_path / "polar.json", tmp_path / "polar.png"
     code = cli.main(["flight", "aero", str(log), "--aircraft", str(ac), "--propulsion", str(mj),
                      "-o", str(out), "--plot", str(png), "--json"])
@@ -223,7 +223,7 @@ def test_cli_on_a_simulated_flight(calm, model: PropulsionModel, tmp_path: Path,
     d = json.loads(stdout)  # stdout is only JSON
     assert d == json.loads(out.read_text())
     # the JSON is the Python API's to_dict() on the same file
-    api = identify(read(log), load_aircraft(ac), PropulsionModel.load(mj)).to_dict()
+    api = identify(read(log), load_aircraft(ac), load_model(mj)).to_dict()
     assert d == json.loads(json.dumps(api))
     for p in TRUE:
         assert d[p] == pytest.approx(d_api[p], rel=1e-3), p  # the CSV round trip (10 digits)

@@ -12,14 +12,15 @@ import pandas as pd
 import pytest
 
 from benchctl.cli import main
+from estimation.propulsion import fit_motor, fit_propulsion, load_model, save_model
 from hw_sim.bench import SimConfig
 from hw_sim.flight import SimConfig as FlightSimConfig
 from hw_sim.physics import BenchConfig
 from hw_sim.steady_points import steady_points
-from models.motor_fit import MotorFit, fit_motor
+from models.motor_fit import MotorFit
 from models.operating_point import operating_point
 from models.propeller import APCE_10X7_DIAMETER_M
-from models.propulsion import PropulsionModel, coefficients, fit_propulsion
+from models.propulsion import PropulsionModel, coefficients
 from models.supply import Supply
 
 D = APCE_10X7_DIAMETER_M
@@ -89,7 +90,7 @@ def u7(refdata: Path, tmp_path: Path) -> tuple[PropulsionModel, pd.DataFrame]:
     assert main(["fit", str(src), "--diameter-m", "0.4064", "--rho", "1.2",
                  "-o", str(out)]) == 0
     d = pd.read_csv(src)
-    return PropulsionModel.load(out), d[d["Rotation speed (rpm)"] > 100]
+    return load_model(out), d[d["Rotation speed (rpm)"] > 100]
 
 
 def test_real_tyto_step_test_is_reproduced_within_its_bounds(u7) -> None:
@@ -173,7 +174,7 @@ def test_motor_covariances_round_trip_and_old_files_still_work(tmp_path: Path) -
 
 def test_cli_table_csv_and_plot(tmp_path: Path, capsys) -> None:
     model = tmp_path / "m.json"
-    _model(2).save(model)
+    save_model(_model(2), model)
     csv, png = tmp_path / "op.csv", tmp_path / "op.png"
     truth = steady_points([0.0, 8.0], [1400, 1700], seed=0)[1]
     rc = main(["operating-point", str(model), "--voltage", "16.8", "--source-resistance",
@@ -200,7 +201,7 @@ def test_cli_table_csv_and_plot(tmp_path: Path, capsys) -> None:
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys, argv, word) -> None:
     model = tmp_path / "m.json"
-    _model(3).save(model)
+    save_model(_model(3), model)
     assert main(["operating-point", str(model), *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and word in err[0]

@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from estimation.propulsion import fit_propulsion
 from hw_sim.steady_points import steady_points
 from models.propeller import APCE_10X7_DIAMETER_M
-from models.propulsion import CoefficientTable, coefficients, fit_propulsion
+from models.propulsion import CoefficientTable, coefficients
 from models.propulsion_flight import thrust_in_flight
 
 D = APCE_10X7_DIAMETER_M

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from benchctl.io.fit_inputs import load_sources
+from estimation.propulsion import fit_motor, fit_propulsion
 from hw_sim.steady_points import steady_points
 from models.motor import DEFAULT_MOTOR
-from models.motor_fit import EscAssumption, fit_motor
+from models.motor_fit import EscAssumption
 from models.propeller import APCE_10X7, APCE_10X7_DIAMETER_M
-from models.propulsion import coefficients, fit_propulsion
+from models.propulsion import coefficients
 
 AIRSPEEDS = [0.0, 3.0, 6.0, 9.0, 12.0, 15.0]
 PULSES = [1250, 1350, 1450, 1550, 1650, 1750, 1850, 1950]

@@ -17,13 +17,8 @@ import pytest
 
 from benchctl.errors import BenchctlError
 from benchctl.io import list_uiuc_props, read_uiuc_file, read_uiuc_prop
-from models.propulsion import (
-    CoefficientTable,
-    PropulsionModel,
-    coefficients,
-    fit_coefficient,
-    fit_propulsion,
-)
+from estimation.propulsion import fit_coefficient, fit_propulsion, load_model, save_model
+from models.propulsion import CoefficientTable, PropulsionModel, coefficients
 
 UIUC_PROPS = [
     "apce_10x7", "apce_11x7", "apce_14x12", "apce_9x6",
@@ -226,11 +221,11 @@ def _bench_model(n: int = 300, seed: int = 2) -> PropulsionModel:
 def test_model_json_round_trip(tmp_path: Path) -> None:
     model = _bench_model()
     path = tmp_path / "prop.json"
-    model.save(path)
+    save_model(model, path)
     doc = json.loads(path.read_text())
     assert doc["schema"] == "benchctl.propulsion/1"
     assert doc["motor"] == {"kv_rpm_per_v": None, "r_ohm": None, "i0_a": None}
-    back = PropulsionModel.load(path)
+    back = load_model(path)
     assert back == model
     jj = np.linspace(*model.j_range, 7)
     np.testing.assert_array_equal(back.eta(jj), model.eta(jj))
@@ -252,11 +247,11 @@ def test_model_load_errors(tmp_path: Path) -> None:
         mutate(broken)
         bad.write_text(json.dumps(broken))
         with pytest.raises(ValueError, match=key) as info:
-            PropulsionModel.load(bad)
+            load_model(bad)
         assert "bad.json" in str(info.value)
     bad.write_text("{not json")
     with pytest.raises(ValueError, match="bad.json"):
-        PropulsionModel.load(bad)
+        load_model(bad)
 
 
 def test_model_without_electrical_data_and_windmill_points_excluded() -> None:

@@ -21,6 +21,7 @@ from benchctl.errors import BenchctlError
 from benchctl.io.fit_inputs import load_sources
 from benchctl.plan import check_plan, load_plan
 from benchctl.store.write import RunStore
+from estimation.propulsion import save_model
 from models.motor import DEFAULT_MOTOR
 
 HELP = "the main job on the simulator: a 3 x 8 sweep, stored, with a plot"
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             console.print(f"no propulsion model: {exc}", soft_wrap=True)
         else:
             model_path = Path(args.plot).with_name("demo_model.json")
-            model.save(model_path)
+            save_model(model, model_path)
             eta_path = plot_model(model, sources, Path(args.plot).with_name("demo_eta.png"))
     console.print(f"run {result.run_id}: {result.status}, {len(result.points)} steady points",
                   soft_wrap=True)

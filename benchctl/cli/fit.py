@@ -11,8 +11,9 @@ import numpy as np
 
 from benchctl.errors import BenchctlError
 from benchctl.io.fit_inputs import Source, load_sources, merged
-from models.motor_fit import EscAssumption, MotorFit, fit_motor
-from models.propulsion import STATIC_J, PropulsionModel, fit_propulsion
+from estimation.propulsion import fit_motor, fit_propulsion, load_model, save_model
+from models.motor_fit import EscAssumption, MotorFit
+from models.propulsion import STATIC_J, PropulsionModel
 
 HELP = "fit CT(J), CP(J), eta(J) to bench data and write the propulsion model file"
 
@@ -163,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: {note}", file=log)
     if args.compare:
         try:
-            model = PropulsionModel.load(args.compare)
+            model = load_model(args.compare)
         except (ValueError, OSError) as exc:
             raise BenchctlError(str(exc)) from None
         report = compare(model, sources)
@@ -181,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise BenchctlError(f"--esc-*: {exc}") from None
     model = fit_sources(sources, args.diameter_m, not args.no_rpm_term, log, esc)
-    model.save(args.output)
+    save_model(model, args.output)
     if args.json:
         print(json.dumps(model.to_dict()))
     else:

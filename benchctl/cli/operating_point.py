@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from benchctl.errors import BenchctlError
+from estimation.propulsion import load_model
 from models.operating_point import OperatingPoint, operating_point
 from models.propulsion import PropulsionModel
 
@@ -83,7 +84,7 @@ def _check(args: argparse.Namespace) -> float:
 def run(args: argparse.Namespace) -> int:
     rho = _check(args)
     try:
-        model = PropulsionModel.load(args.model)
+        model = load_model(args.model)
     except (ValueError, OSError) as exc:
         raise BenchctlError(str(exc)) from None
     log = sys.stderr if args.json else sys.stdout

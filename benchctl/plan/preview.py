@@ -10,9 +10,10 @@ When ``[motor]`` has ``kv_rpm_per_v``, ``r_ohm``, ``i0_a`` and ``[supply]`` has
                          R_s = internal_resistance_ohm (default 0))
         Q_prop         = CP(J) rho n^2 D^5 / (2 pi),  n = omega / (2 pi),  J = V / (n D)
 
-    with :func:`scipy.optimize.brentq`, CT/CP of the APC 10x7E (UIUC data, non-dimensional,
-    so they apply to ``Propeller(diameter_m)`` of any size as a geometric scaling) and rho from
-    ``[tunnel] rho_kg_m3`` or the ISA at sea level (1.225 kg/m^3). Thrust is
+    with :func:`models.equilibrium.rotor_equilibrium` (the highest stable root), CT/CP of
+    the APC 10x7E (UIUC data, non-dimensional, so they apply to ``Propeller(diameter_m)`` of
+    any size as a geometric scaling) and rho from ``[tunnel] rho_kg_m3`` or the ISA at sea
+    level (1.225 kg/m^3). Thrust is
     ``CT(J) rho n^2 D^4``, torque the balanced shaft torque, current and voltage those of the
     bus (what the power monitor reads). It is a model estimate: the check reports, it does
     not refuse. ESC temperature is not predicted (watched live only).
@@ -21,15 +22,11 @@ When ``[motor]`` has ``kv_rpm_per_v``, ``r_ohm``, ``i0_a`` and ``[supply]`` has
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
-from scipy.optimize import brentq
+from typing import TYPE_CHECKING
 
 from models.atmosphere import isa
-from models.drivetrain import electrical_state
+from models.equilibrium import rotor_equilibrium
 from models.esc import Esc
 from models.motor import DCMotor
 from models.propeller import Propeller
@@ -37,8 +34,6 @@ from models.supply import Supply
 
 if TYPE_CHECKING:
     from benchctl.plan.spec import Plan
-
-TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
@@ -64,12 +59,14 @@ def can_predict(plan: Plan) -> bool:
 def predict_point(plan: Plan, airspeed_m_s: float, pulse_us: int) -> PredictedPoint | None:
     """Steady operating point of ``pulse_us`` at ``airspeed_m_s`` (None without motor data).
 
-    ``f(omega) = Q_motor(omega) - Q_prop(omega)`` is sampled on 400 speeds in
+    The rotor speed is :func:`models.equilibrium.rotor_equilibrium` with its default bracket
+    and root rule: ``f(omega) = Q_motor(omega) - Q_prop(omega)`` is sampled on 400 speeds in
     ``(0, omega_top]`` (``omega_top`` from ``max(Kv d V_oc, 2 pi V / (0.5 D))``, doubled
-    until ``f < 0``); the highest stable root (f falling through 0) is refined with brentq.
-    At low duty in a fast tunnel the windmilling root is the highest: it is the one reached
-    coming down from a faster step, and the conservative one for rpm and negative thrust.
-    No stable root (zero duty, too little current to beat I0): the rotor is stopped.
+    until ``f < 0``); the highest stable root (f falling through 0) is refined to the float
+    resolution. At low duty in a fast tunnel the windmilling root is the highest: it is the
+    one reached coming down from a faster step, and the conservative one for rpm and
+    negative thrust. No stable root (zero duty, too little current to beat I0): the rotor is
+    stopped.
     """
     if not can_predict(plan):
         return None
@@ -81,30 +78,12 @@ def predict_point(plan: Plan, airspeed_m_s: float, pulse_us: int) -> PredictedPo
     prop = Propeller(plan.prop_diameter_m)
     rho = float(plan.tunnel.get("rho_kg_m3", isa(0.0).density_kg_m3))
     duty = float(esc.duty_of_pulse(float(pulse_us)))
-
-    def f(w: Any) -> Any:
-        q_m = electrical_state(duty, w, motor, esc, supply).motor_torque_nm
-        return q_m - prop.torque_nm(rho, np.asarray(w) / TWO_PI, airspeed_m_s)
-
-    top = max(motor.kv_rad_s_per_v * duty * supply.open_circuit_v,
-              TWO_PI * airspeed_m_s / (0.5 * plan.prop_diameter_m), 1.0)
-    for _ in range(60):
-        if float(f(top)) < 0.0:
-            break
-        top *= 2.0
-    ws = np.concatenate(([1e-6], np.linspace(0.0, top, 400)[1:]))
-    fv = np.asarray(f(ws))
-    falls = np.nonzero((fv[:-1] > 0.0) & (fv[1:] <= 0.0))[0]
-    omega = 0.0
-    if falls.size:
-        k = int(falls[-1])
-        omega = float(brentq(lambda w: float(f(w)), ws[k], ws[k + 1], xtol=1e-9, rtol=1e-12))
-    el = electrical_state(duty, omega, motor, esc, supply)
-    n = omega / TWO_PI
+    eq = rotor_equilibrium(duty, float(airspeed_m_s), rho, motor, esc, supply, prop)
+    el = eq.electrical
     return PredictedPoint(
-        airspeed_m_s=float(airspeed_m_s), pulse_us=int(pulse_us), rpm=60.0 * n,
-        thrust_n=float(prop.thrust_n(rho, n, airspeed_m_s)) if omega else 0.0,
-        torque_nm=float(prop.torque_nm(rho, n, airspeed_m_s)) if omega else 0.0,
+        airspeed_m_s=float(airspeed_m_s), pulse_us=int(pulse_us), rpm=float(eq.rpm),
+        thrust_n=float(eq.thrust_n) if eq.found else 0.0,
+        torque_nm=float(eq.propeller_torque_nm) if eq.found else 0.0,
         current_a=float(el.bus_current_a), voltage_v=float(el.bus_voltage_v), rho_kg_m3=rho)
 
 

@@ -7,12 +7,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from benchctl.plots.figfile import save_figure  # noqa: E402
-from benchctl.store.write import RunStore  # noqa: E402
+from benchctl.plots.figfile import save_figure
+from benchctl.store.write import RunStore
 
 
 def _with_power(df: pd.DataFrame) -> pd.DataFrame:

@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import pandas as pd
 
-from benchctl.plots.figfile import save_figure  # noqa: E402
+from benchctl.plots.figfile import save_figure
 
 PANELS = (("thrust_n", "thrust_std_n", "thrust, N"), ("bus_current_a", "bus_current_std_a",
           "bus current, A"), ("rpm", "rpm_std", "rpm"))

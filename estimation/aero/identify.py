@@ -39,6 +39,7 @@ from estimation.aero.phase_data import phase_signals, phase_slice
 from estimation.aero.polar import Fit, Samples, fit_combined, fit_drag, fit_lift
 from estimation.aero.result import TABLE_COLUMNS, AeroResult
 from estimation.phases import Phase, SegmentOptions, segment
+from estimation.propulsion import load_model
 from models.propulsion import PropulsionModel
 
 STEADY_KINDS = ("glide", "cruise", "turn")
@@ -50,7 +51,7 @@ def _propulsion(propulsion: PropulsionModel | str | Path | None) -> PropulsionMo
     if propulsion is None or isinstance(propulsion, PropulsionModel):
         return propulsion
     try:
-        return PropulsionModel.load(propulsion)
+        return load_model(propulsion)
     except FileNotFoundError:
         raise ValueError(f"{propulsion}: no such propulsion model file") from None
     except OSError as exc:

@@ -131,7 +131,7 @@ def _print_text(d: dict[str, Any]) -> None:
 def run_aero(args: argparse.Namespace) -> int:
     from benchctl.cli.flight.common import options_from, read_log
     from estimation.aero import AircraftError, identify, load_aircraft
-    from models.propulsion import PropulsionModel
+    from estimation.propulsion import load_model
 
     seg_options = options_from(args.set)
     wind = _wind(args)
@@ -144,7 +144,7 @@ def run_aero(args: argparse.Namespace) -> int:
     model = None
     if args.propulsion:
         try:
-            model = PropulsionModel.load(args.propulsion)
+            model = load_model(args.propulsion)
         except FileNotFoundError:
             raise BenchctlError(f"{args.propulsion}: no such propulsion model file") from None
         except (OSError, ValueError) as exc:
