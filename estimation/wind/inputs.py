@@ -117,7 +117,9 @@ def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
         estimate_heading=obs.heading_observable if options.estimate_heading is None
         else options.estimate_heading)
     if not options.estimate_heading and options.heading_offset_rad != 0.0:
-        # a known, fixed offset: the attitude's yaw corrected before it enters the model
+        # a known, fixed offset: the attitude's yaw corrected before it enters the model (on a
+        # copy: with pandas copy-on-write the held columns can be a read-only view of the log)
+        euler = euler.copy()
         euler[:, 2] -= options.heading_offset_rad
     u = inputs(imu[:, 0:3], imu[:, 3:6], euler)
     u[:, 18:21] = (options.wind_walk_h_m_s_sqrt_s, options.wind_walk_h_m_s_sqrt_s,
