@@ -11,16 +11,22 @@ with an optional first-order rpm term; degree by BIC), the motor constants by
 :func:`estimation.propulsion.fit_motor`; the model file (JSON) is read and written by
 :func:`estimation.propulsion.load_model` and :func:`estimation.propulsion.save_model` from
 the dict of :meth:`PropulsionModel.to_dict` / :meth:`PropulsionModel.from_dict`: this module
-evaluates, it neither fits nor does I/O (issue 15). A model may lack parts the data cannot
-give: CP and eta without a torque column (``cp_fit`` None), eta_total without electrical
-data, the motor constants without throttle pulses; a static stand (every point at J = 0)
-gives CT0 and CP0 as functions of rpm and a ``j_range`` of [0, 0].
+evaluates, it does not fit (issue 15). Its one file access is kept for the Python API that
+ARCHITECTURE.md names: :meth:`PropulsionModel.load` and :meth:`~PropulsionModel.save`, one line
+each over :meth:`~PropulsionModel.from_json` / :meth:`~PropulsionModel.to_json` (the same as
+:func:`estimation.propulsion.load_model` / :func:`~estimation.propulsion.save_model`).
+A model may lack parts the data cannot give: CP and eta without a torque column (``cp_fit``
+None), eta_total without electrical data, the motor constants without throttle pulses; a
+static stand (every point at J = 0) gives CT0 and CP0 as functions of rpm and a ``j_range``
+of [0, 0].
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -236,3 +242,25 @@ class PropulsionModel:
             raise ValueError(f"{source}: malformed propulsion model ({exc})") from exc
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from exc
+
+    @classmethod
+    def from_json(cls, text: str, source: str = "<json>") -> PropulsionModel:
+        """Parse the JSON model document (no file access); ValueError naming ``source``."""
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{source}: not JSON ({exc})") from exc
+        return cls.from_dict(data, source=source)
+
+    def to_json(self) -> str:
+        """The JSON model document: :meth:`to_dict`, 2-space indent, final newline."""
+        return json.dumps(self.to_dict(), indent=2) + "\n"
+
+    @classmethod
+    def load(cls, path: str | Path) -> PropulsionModel:
+        """Read a model file (ARCHITECTURE.md's API); ValueError naming the file and key."""
+        return cls.from_json(Path(path).read_text(encoding="utf-8"), source=str(path))
+
+    def save(self, path: str | Path) -> None:
+        """Write the model file (UTF-8); :meth:`load` reads it back."""
+        Path(path).write_text(self.to_json(), encoding="utf-8")

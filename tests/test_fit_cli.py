@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from estimation.propulsion import model_file as PropulsionModel  # issue 15: load(path)
+from models.propulsion import PropulsionModel
 from tests.test_cli import bc, one_line_error
 
 

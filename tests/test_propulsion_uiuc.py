@@ -234,6 +234,22 @@ def test_model_json_round_trip(tmp_path: Path) -> None:
         0.5 * (0.11 - 0.15 * 0.25) / (0.05 - 0.04 * 0.25), abs=0.01)
 
 
+def test_the_architecture_api_reads_and_writes_the_same_file(tmp_path: Path) -> None:
+    """``PropulsionModel.load/save`` (ARCHITECTURE.md's API) and ``load_model/save_model``
+    write the same bytes and read each other's files back to an equal model."""
+    from models.propulsion import PropulsionModel
+
+    model = _bench_model()
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    model.save(a)
+    save_model(model, b)
+    assert a.read_bytes() == b.read_bytes()
+    assert PropulsionModel.load(b) == model == load_model(a)
+    a.write_text("{not json")
+    with pytest.raises(ValueError, match="a.json: not JSON"):
+        PropulsionModel.load(a)
+
+
 def test_model_load_errors(tmp_path: Path) -> None:
     doc = _bench_model(100).to_dict()
     bad = tmp_path / "bad.json"

@@ -2,28 +2,23 @@
 
 The document is :meth:`models.propulsion.PropulsionModel.to_dict` (fields: ARCHITECTURE.md,
 "Propulsion model file"); :meth:`~models.propulsion.PropulsionModel.from_dict` checks it.
-Here rather than in ``models`` (no I/O there) or ``benchctl`` (the flight analysis in
-``estimation`` reads model files too, and may not import ``benchctl``). Replaces
-``PropulsionModel.save(path)`` and ``PropulsionModel.load(path)`` (issue 15).
+Here rather than in ``benchctl`` (the flight analysis in ``estimation`` reads model files
+too, and may not import ``benchctl``); the parsing is :meth:`PropulsionModel.from_json`.
+``PropulsionModel.load(path)`` and ``.save(path)``, the API ARCHITECTURE.md names, do the same.
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from models.propulsion import PropulsionModel
 
 
 def save(model: PropulsionModel, path: str | Path) -> None:
-    """Write ``model`` as the JSON model file (2-space indent, UTF-8, final newline)."""
-    Path(path).write_text(json.dumps(model.to_dict(), indent=2) + "\n", encoding="utf-8")
+    """Write ``model`` as the JSON model file (:meth:`PropulsionModel.to_json`, UTF-8)."""
+    Path(path).write_text(model.to_json(), encoding="utf-8")
 
 
 def load(path: str | Path) -> PropulsionModel:
     """Read a JSON model file; ValueError naming the file (and the key) if malformed."""
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not JSON ({exc})") from exc
-    return PropulsionModel.from_dict(data, source=str(path))
+    return PropulsionModel.from_json(Path(path).read_text(encoding="utf-8"), source=str(path))
