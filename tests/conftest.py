@@ -1,8 +1,13 @@
-"""Shared fixtures: a simulated bench on real transports and drivers opened on it."""
+"""Shared fixtures: a simulated bench on real transports and drivers opened on it; the
+``realtime`` and ``refdata`` markers given by what a test uses
+(:func:`pytest_collection_modifyitems`)."""
 
 from __future__ import annotations
 
+import functools
+import inspect
 import os
+import re
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -20,6 +25,60 @@ from hw_sim.bench import SimBench, SimConfig
 settings.register_profile("ci", derandomize=True, deadline=None)
 settings.register_profile("explore", deadline=None, max_examples=500)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+#: a test whose code (or a fixture's, or a module helper's it calls) holds one of these
+#: reads the real data / starts the simulator in real time
+REFDATA_SIGNS = ("BENCHCTL_REFDATA",)
+REALTIME_SIGNS = ("SimBench(", "make_sim(", '"--sim"', 'bc("demo"', '"sim", "bench"')
+#: fixtures that are real time by themselves (they start the simulator)
+REALTIME_FIXTURES = frozenset({"sim", "make_sim", "daq"})
+
+
+@functools.cache
+def _source(func: object) -> str:
+    """The function's code without its decorators (a parametrize list is data, not code)."""
+    try:
+        src = inspect.getsource(func)  # type: ignore[arg-type]
+    except (OSError, TypeError):
+        return ""
+    m = re.search(r"^\s*(async\s+)?def ", src, re.M)
+    return src[m.start():] if m else src
+
+
+def _code_of(item: pytest.Item) -> list[str]:
+    """The sources of the test function, its fixtures (not conftest's own) and the module
+    functions it calls by name."""
+    func = getattr(item, "function", None)
+    if func is None:
+        return []
+    sources = [_source(func)]
+    module = inspect.getmodule(func)
+    for name in func.__code__.co_names:
+        helper = getattr(module, name, None)
+        if inspect.isfunction(helper) and helper.__module__ == func.__module__:
+            sources.append(_source(helper))
+    info = getattr(item, "_fixtureinfo", None)
+    for defs in (info.name2fixturedefs.values() if info is not None else ()):
+        for d in defs:
+            if d.func.__module__ != __name__:
+                sources.append(_source(d.func))
+    return sources
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark ``refdata`` every test that uses the ``refdata`` fixture or reads
+    ``BENCHCTL_REFDATA`` itself (or through a fixture or helper of its module), and
+    ``realtime`` every test that starts the simulator (the ``sim``, ``make_sim``, ``daq``
+    fixtures, ``SimBench(...)``, ``benchctl ... --sim``, ``benchctl demo``); modules that run
+    sweeps also say ``pytestmark = pytest.mark.realtime``. Nothing is deselected."""
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        code = _code_of(item)
+        if "refdata" in names or any(s in c for c in code for s in REFDATA_SIGNS):
+            item.add_marker(pytest.mark.refdata)
+        if names & REALTIME_FIXTURES or any(s in c for c in code for s in REALTIME_SIGNS):
+            item.add_marker(pytest.mark.realtime)
 
 
 @pytest.fixture
@@ -62,7 +121,7 @@ def daq(sim: SimBench) -> Iterator[DaqBoard]:
     yield d
     try:
         d.disarm()
-    except Exception:  # noqa: BLE001 - the test may have disconnected it on purpose
+    except Exception:
         pass
     d.close()
 

@@ -19,6 +19,8 @@ from hw_sim.bench import SimBench
 from models.atmosphere import G0
 from tests.conftest import collect, of
 
+pytestmark = pytest.mark.realtime  # the simulator in real time: timing depends on load
+
 
 def _truth_mean(sim: SimBench, col: str, t0: float, t1: float) -> float:
     tr = sim.truth()

@@ -14,6 +14,8 @@ from benchctl.errors import DeviceError
 from hw_sim.bench import SimBench, SimConfig
 from tests.conftest import collect, of
 
+pytestmark = pytest.mark.realtime  # the simulator in real time: timing depends on load
+
 
 @pytest.fixture
 def can_sim(make_sim) -> SimBench:

@@ -14,6 +14,8 @@ from hw_sim.bench import SimBench
 from hw_sim.faults import Fault
 from tests.conftest import collect, of
 
+pytestmark = pytest.mark.realtime  # the simulator in real time: timing depends on load
+
 SEQ_KINDS = ("daq.lc", "daq.pwr", "daq.rpm", "daq.air")
 
 

@@ -105,6 +105,7 @@ def test_samples_of_other_runs_and_numpy_values_are_kept_apart(rs: RunStore) -> 
         rs.samples(a, "nope")
 
 
+@pytest.mark.realtime  # a writer thread / a killed child process in real time
 def test_writer_thread_commits_without_flush(db: Path) -> None:
     w = RunStore(db, flush_interval_s=0.1)
     reader = RunStore(db)
@@ -287,6 +288,7 @@ def test_live_writer_sets_its_run_back_to_running(db: Path) -> None:
         assert w.status(run) == "completed"
 
 
+@pytest.mark.realtime  # a writer thread / a killed child process in real time
 def test_reading_while_a_writer_is_active(db: Path) -> None:
     w = RunStore(db, flush_interval_s=0.05)
     run = w.start_run(META)
@@ -420,6 +422,7 @@ while True:  # paced by deadline: after each pass, sent == floor(rate * elapsed)
 
 
 @pytest.mark.timeout(60)
+@pytest.mark.realtime  # a writer thread / a killed child process in real time
 def test_sigkill_mid_sweep_keeps_every_sample_up_to_a_second_before(db: Path) -> None:
     child = subprocess.Popen([sys.executable, "-c", KILL_CHILD, str(db)],
                              stdout=subprocess.PIPE, text=True)

@@ -16,6 +16,8 @@ from benchctl.store.write import RunStore
 from hw_sim.sensors import THRUST_CELL, TORQUE_CELL
 from tests.test_cli import bc, one_line_error
 
+pytestmark = pytest.mark.realtime  # the simulator in real time: timing depends on load
+
 EXAMPLES = Path(__file__).resolve().parent.parent / "benchctl" / "examples"
 
 SMALL = """

@@ -18,6 +18,8 @@ from hw_sim.bench import SimBench, SimConfig
 from hw_sim.faults import Fault
 from tests.sweep_bench import Bench, close_bench, open_bench, small_plan
 
+pytestmark = pytest.mark.realtime  # the simulator in real time: timing depends on load
+
 
 @pytest.fixture
 def bench(make_sim, tmp_path):
