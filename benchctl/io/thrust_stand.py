@@ -232,34 +232,55 @@ def read_thrust_stand_csv(path: str | Path, *, min_rpm: float = 100.0) -> StandI
     fmt = _detect(p, [parse_header(h)[0] for h in header])
     cols = _map_columns(p, fmt, header)
     notes: list[str] = []
-
     blank = [n for n, r in rows[1:] if not any(r)]
     data = [(n, r) for n, r in rows[1:] if any(r)]
     if not data:
         raise BenchctlError(f"{p}: line {header_line + 1}: no data rows after the header")
+    arr = _columns(p, cols, data)
+    lines = np.asarray([n for n, _ in data])
+    rpm = _speed(p, cols, arr, notes)
+    keep = _kept_rows(p, arr, rpm, lines, blank, min_rpm, notes)
+    points = _points(arr, rpm, keep, notes)
+    missing = tuple(name for key, name in _OPTIONAL.items() if key not in cols)
+    if "torque_nm" in missing:
+        notes.append("no torque column: CP, CQ and eta_prop cannot be computed")
+    return StandImport(
+        source=p.name, format=fmt, points=points[COLUMNS].reset_index(drop=True),
+        missing=missing, dropped_rows=int(len(blank) + (~keep).sum()), notes=tuple(notes))
+
+
+def _columns(p: Path, cols: dict[str, tuple[int, float, str]],
+             data: list[tuple[int, list[str]]]) -> dict[str, np.ndarray]:
+    """Every used column as SI floats (the unit factor applied); a bad cell names its line."""
     values: dict[str, list[float]] = {t: [] for t in cols}
     for lineno, row in data:
         for target, (idx, factor, text) in cols.items():
             cell = row[idx] if idx < len(row) else ""
             values[target].append(_number(p, lineno, text, cell) * factor)
-    arr = {t: np.asarray(v, dtype=np.float64) for t, v in values.items()}
-    lines = np.asarray([n for n, _ in data])
+    return {t: np.asarray(v, dtype=np.float64) for t, v in values.items()}
 
+
+def _speed(p: Path, cols: dict[str, tuple[int, float, str]], arr: dict[str, np.ndarray],
+           notes: list[str]) -> np.ndarray:
+    """The rotor speed: the optical probe where it reads, else the ESC's electrical rpm."""
     if "rpm_optical" in arr and np.any(arr["rpm_optical"] != 0.0):
-        rpm = arr["rpm_optical"]
         notes.append(f"speed from {cols['rpm_optical'][2]!r} (optical probe)")
-    elif "rpm" in arr:
-        rpm = arr["rpm"]
+        return arr["rpm_optical"]
+    if "rpm" in arr:
         if "rpm_optical" in arr:
             notes.append(f"speed from {cols['rpm'][2]!r}: optical speed is 0 (no probe)")
-    elif "rpm_optical" in arr:
-        rpm = arr["rpm_optical"]
-    else:
-        raise BenchctlError(f"{p}: line 1: no speed column")
+        return arr["rpm"]
+    if "rpm_optical" in arr:
+        return arr["rpm_optical"]
+    raise BenchctlError(f"{p}: line 1: no speed column")
 
-    keep = np.ones(len(lines), dtype=bool)
+
+def _kept_rows(p: Path, arr: dict[str, np.ndarray], rpm: np.ndarray, lines: np.ndarray,
+               blank: list[int], min_rpm: float, notes: list[str]) -> np.ndarray:
+    """Rows that are steady points: not idle (rpm >= min_rpm), not a repeated record (time
+    not later with the same ESC signal). Each dropped kind gets a note with its lines."""
     idle = rpm < min_rpm
-    keep &= ~idle
+    keep = ~idle
     dup = np.zeros(len(lines), dtype=bool)
     if "time" in arr and "pwm" in arr:
         t, pwm = arr["time"], arr["pwm"]
@@ -277,7 +298,13 @@ def read_thrust_stand_csv(path: str | Path, *, min_rpm: float = 100.0) -> StandI
         raise BenchctlError(
             f"{p}: no steady points: all {len(lines)} data rows have rpm < {min_rpm:g} "
             "or repeat a step")
+    return keep
 
+
+def _points(arr: dict[str, np.ndarray], rpm: np.ndarray, keep: np.ndarray,
+            notes: list[str]) -> pd.DataFrame:
+    """The kept rows as static steady points (airspeed 0); NaN for a column the file lacks;
+    thrust and torque signs flipped where the powered rows' median is negative."""
     n = int(keep.sum())
     nan = np.full(n, np.nan)
     points = pd.DataFrame({
@@ -294,9 +321,4 @@ def read_thrust_stand_csv(path: str | Path, *, min_rpm: float = 100.0) -> StandI
         if points[col].notna().any() and float(np.nanmedian(points[col])) < 0.0:
             points[col] = -points[col]
             notes.append(f"{what} sign flipped: median of the powered rows was negative")
-    missing = tuple(name for key, name in _OPTIONAL.items() if key not in cols)
-    if "torque_nm" in missing:
-        notes.append("no torque column: CP, CQ and eta_prop cannot be computed")
-    return StandImport(
-        source=p.name, format=fmt, points=points[COLUMNS].reset_index(drop=True),
-        missing=missing, dropped_rows=int(len(blank) + (~keep).sum()), notes=tuple(notes))
+    return points
