@@ -72,7 +72,7 @@ def filterpy_run(cfg, prep, steps: int) -> tuple[np.ndarray, np.ndarray, float]:
     c0 = time.process_time()
     for k in range(1, steps):
         dt = t[k] - t[k - 1]
-        g = model.sqrt_q(u[k - 1], dt, cfg.qpar, n)
+        g = model.sqrt_q(u[k - 1], dt, cfg.params)
         ukf.Q = g @ g.T
         ukf.predict(dt=dt, u=u[k - 1])
         ukf.update(z[k, :4], u=u[k])

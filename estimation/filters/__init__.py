@@ -8,7 +8,10 @@
 - :mod:`~estimation.filters.urts`: the unscented Rauch-Tung-Striebel smoother, square-root
   form.
 - :mod:`~estimation.filters.kernels`: the same algorithm compiled with numba (cached), as
-  building blocks for a model's compiled loop (see :mod:`estimation.wind.kernel`).
+  building blocks for a model's compiled loop (see :mod:`estimation.wind.kernel`), one module
+  per job: ``kernels_linalg`` (square-root algebra), ``kernels_filter`` (sigma points,
+  predict, update), ``kernels_gate`` (the update's gates), ``kernels_smoother`` (the RTS
+  step); parameters in named tuples (``Unscented``, ``Gates``, ``GateState``, ``Workspace``).
 
 >>> from estimation.filters import SquareRootUKF, merwe_weights, run, smooth
 >>> model = SquareRootUKF(fx, hx, sqrt_q, r, merwe_weights(n))        # doctest: +SKIP

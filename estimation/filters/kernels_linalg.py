@@ -111,6 +111,13 @@ def tria_inplace_nb(w, n, m, low):
                 _reflect(w, j, n, 0, hp, 2.0 / vn2)
             else:
                 _reflect(w, j, n, j, hi, 2.0 / vn2)
+    _positive_diagonal(low, n)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def _positive_diagonal(low, n):
+    """``low[:n, :n]`` made lower triangular with a positive diagonal: each column whose
+    diagonal is negative changes sign (``L Q = (L D)(D Q)``, ``D = diag(+-1)``)."""
     for j in range(n):
         sg = -1.0 if low[j, j] < 0.0 else 1.0
         for i in range(j):

@@ -261,9 +261,37 @@ def update(model: SquareRootUKF, x: NDArray[np.float64], s: NDArray[np.float64],
     r = model.r[np.ix_(idx, idx)]
     sz, bad = _innovation_sqrt(dz, r, w.wc, model.mean_state)
     repairs = int(bad)
-    grp = np.asarray(model.groups)[idx]
-    keep = np.ones(idx.size, dtype=bool)
-    scale = np.ones(idx.size)
+    keep, scale = _gate(model, sz, nu, np.asarray(model.groups)[idx], t, gate, nis)
+    if not keep.any():
+        return x, s, nis, repairs
+    if not keep.all() or np.any(scale != 1.0):
+        dz, nu = dz[:, keep], nu[keep]
+        root = np.sqrt(scale[keep])
+        r_k = r[np.ix_(keep, keep)] * np.outer(root, root)
+        sz, bad = _innovation_sqrt(dz, r_k, w.wc, model.mean_state)
+        repairs += int(bad)
+    dx = xs - x
+    pxz = (w.wc[:, None] * dx).T @ dz
+    k = gain(pxz, sz)
+    x_new = x + k @ nu
+    s_new, bad = _downdate(s, k @ sz)
+    repairs += int(bad)
+    if model.reset is not None:
+        t_reset = model.reset(x, x_new, u)
+        if t_reset is not None:
+            s_new = tria(t_reset @ s_new)
+    return x_new, s_new, nis, repairs
+
+
+def _gate(model: SquareRootUKF, sz: NDArray[np.float64], nu: NDArray[np.float64],
+          grp: NDArray[np.int64], t: float, gate: GateState, nis: NDArray[np.float64]
+          ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """The gates of :func:`update` (module docstring) on each group's marginal innovation
+    covariance from the rows of ``sz`` of its components (groups ``grp``) and innovations
+    ``nu``: writes ``nis``, the counts and ``since`` of ``gate``; returns per component
+    whether it is kept and its noise scale."""
+    keep = np.ones(nu.size, dtype=bool)
+    scale = np.ones(nu.size)
     for g in np.unique(grp):
         pos = np.flatnonzero(grp == g)
         rows = sz[pos]
@@ -286,32 +314,21 @@ def update(model: SquareRootUKF, x: NDArray[np.float64], s: NDArray[np.float64],
             else:
                 gate.counts[g, 2] += 1
                 keep[pos] = False
-    if not keep.any():
-        return x, s, nis, repairs
-    if not keep.all() or np.any(scale != 1.0):
-        dz, nu = dz[:, keep], nu[keep]
-        root = np.sqrt(scale[keep])
-        r_k = r[np.ix_(keep, keep)] * np.outer(root, root)
-        sz, bad = _innovation_sqrt(dz, r_k, w.wc, model.mean_state)
-        repairs += int(bad)
-    dx = xs - x
-    pxz = (w.wc[:, None] * dx).T @ dz
-    k = gain(pxz, sz)
-    x_new = x + k @ nu
-    um = k @ sz
+    return keep, scale
+
+
+def _downdate(s: NDArray[np.float64], um: NDArray[np.float64]
+              ) -> tuple[NDArray[np.float64], bool]:
+    """``S = cholupdate(S, U, -1)``, one downdate per column of ``U = K Sz``, or the repair
+    of ``S S^T - U U^T`` if one fails (True)."""
     s_new: NDArray[np.float64] | None = s
     for j in range(um.shape[1]):
         s_new = cholupdate(s_new, um[:, j], -1.0)
         if s_new is None:
             break
     if s_new is None:
-        s_new = repair(s @ s.T - um @ um.T)
-        repairs += 1
-    if model.reset is not None:
-        t_reset = model.reset(x, x_new, u)
-        if t_reset is not None:
-            s_new = tria(t_reset @ s_new)
-    return x_new, s_new, nis, repairs
+        return repair(s @ s.T - um @ um.T), True
+    return s_new, False
 
 
 def _check_inputs(model: SquareRootUKF, t: ArrayLike, u: ArrayLike, z: ArrayLike,

@@ -36,7 +36,7 @@ class WindSetup:
     n: int
     weights: SigmaWeights
     r: NDArray[np.float64]
-    qpar: NDArray[np.float64]
+    params: model.WindParams
     thresholds: NDArray[np.float64]
     groups: NDArray[np.int64]
     gain: float
@@ -45,29 +45,31 @@ class WindSetup:
     @property
     def layout(self) -> model.Layout:
         """The state's layout (the indices of the gain, heading offset and bias states)."""
-        q = self.qpar
-        return model.Layout(self.n, int(q[model.QP_GAIN]), int(q[model.QP_HEADING]),
-                            int(q[model.QP_BIAS]))
+        return self.params.layout
 
 
 def setup(options: WindOptions) -> WindSetup:
     """The filter's configuration for ``options`` (see :mod:`estimation.wind.model`)."""
     o = options
-    n, ic, ih, ib = model.layout(bool(o.estimate_scale), o.estimate_bias,
-                                 bool(o.estimate_heading))
+    lay = model.layout(bool(o.estimate_scale), o.estimate_bias, bool(o.estimate_heading))
     r = np.diag(np.array([o.gps_vel_std_h_m_s, o.gps_vel_std_h_m_s, o.gps_vel_std_v_m_s,
                           o.airspeed_std_m_s, o.aoa_std_rad, o.sideslip_std_rad]) ** 2)
-    qpar = np.array([o.accel_std_m_s2_sqrt_s, o.wind_walk_h_m_s_sqrt_s, o.wind_walk_h_m_s_sqrt_s,
-                     o.wind_walk_d_m_s_sqrt_s, o.scale_walk_per_sqrt_s, o.max_step_s,
-                     o.gap_std_m_s, o.wind_d_tau_s or 0.0, ic, ib,
-                     o.accel_bias_walk_m_s2_sqrt_s, ih, o.heading_walk_rad_sqrt_s,
-                     o.wind_walk_window_s if o.adapt_wind_walk else 0.0,
-                     o.wind_walk_min_m_s_sqrt_s, o.wind_walk_max_m_s_sqrt_s,
-                     o.wind_walk_rate_per_s])
-    return WindSetup(n=n, weights=merwe_weights(n, o.alpha, o.beta, o.kappa), r=r, qpar=qpar,
-                     thresholds=gate_thresholds(o.gate_prob, 6),
-                     groups=np.asarray(model.GROUPS, dtype=np.int64),
-                     gain=1.0 / float(o.airspeed_scale), options=o)
+    noise = model.ProcessNoise(
+        accel_std=float(o.accel_std_m_s2_sqrt_s), gain_walk=float(o.scale_walk_per_sqrt_s),
+        heading_walk=float(o.heading_walk_rad_sqrt_s),
+        bias_walk=float(o.accel_bias_walk_m_s2_sqrt_s), max_step_s=float(o.max_step_s),
+        gap_std=float(o.gap_std_m_s), tau_d_s=float(o.wind_d_tau_s or 0.0))
+    walk = model.WalkAdaptation(
+        window_s=float(o.wind_walk_window_s) if o.adapt_wind_walk else 0.0,
+        lo=float(o.wind_walk_min_m_s_sqrt_s), hi=float(o.wind_walk_max_m_s_sqrt_s),
+        rate=float(o.wind_walk_rate_per_s), walk_h=float(o.wind_walk_h_m_s_sqrt_s),
+        walk_d=float(o.wind_walk_d_m_s_sqrt_s))
+    gain = 1.0 / float(o.airspeed_scale)
+    params = model.WindParams(layout=lay, noise=noise, walk=walk, gain=gain,
+                              reset_speed=float(o.reset_speed_m_s))
+    return WindSetup(n=lay.n, weights=merwe_weights(lay.n, o.alpha, o.beta, o.kappa), r=r,
+                     params=params, thresholds=gate_thresholds(o.gate_prob, 6),
+                     groups=np.asarray(model.GROUPS, dtype=np.int64), gain=gain, options=o)
 
 
 class _Observers:
@@ -101,9 +103,9 @@ def numpy_model(cfg: WindSetup, t: NDArray[np.float64] | None = None,
                                o.wind_walk_max_m_s_sqrt_s, o.wind_walk_rate_per_s)
     adapt = _Observers(recorder, walk) if recorder is not None else None
     return SquareRootUKF(
-        fx=partial(model.fx, tau=float(cfg.qpar[model.QP_TAU]), ib=cfg.layout.bias),
+        fx=partial(model.fx, tau=cfg.params.noise.tau_d_s, ib=cfg.layout.bias),
         hx=hx,
-        sqrt_q=partial(_sqrt_q, qpar=cfg.qpar, n=cfg.n), r=cfg.r, weights=cfg.weights,
+        sqrt_q=partial(_sqrt_q, params=cfg.params), r=cfg.r, weights=cfg.weights,
         mean_state=o.mean_state, groups=model.GROUPS, group_names=model.GROUP_NAMES,
         gate_prob=o.gate_prob, gate_mode=o.gate_mode, gate_reset_s=o.gate_reset_s,
         reset=partial(model.reset_matrix, ic=cfg.layout.gain, min_speed=o.min_airspeed_m_s,
@@ -111,9 +113,9 @@ def numpy_model(cfg: WindSetup, t: NDArray[np.float64] | None = None,
         if o.polar_reset else None, adapt=adapt), recorder
 
 
-def _sqrt_q(u: NDArray[np.float64], dt: float, qpar: NDArray[np.float64], n: int
+def _sqrt_q(u: NDArray[np.float64], dt: float, params: model.WindParams
             ) -> NDArray[np.float64]:
-    return model.sqrt_q(u, dt, qpar, n)
+    return model.sqrt_q(u, dt, params)
 
 
 def resolve_engine(engine: str) -> str:
@@ -140,23 +142,30 @@ def run_filter(cfg: WindSetup, prep: Prepared, engine: str) -> FilterResult:
         ukf, recorder = numpy_model(cfg, t, z)
         result = run(ukf, t, u, z, prep.x0, prep.s0)
         return dataclasses.replace(result, innovations=recorder.out if recorder else None)
+    from estimation.filters.kernels import Gates
     from estimation.filters.sqrtlin import tria
-    from estimation.wind.kernel import filter_loop
+    from estimation.wind.kernel import FilterRecord, filter_loop
 
     big, n, ng = t.size, cfg.n, len(model.GROUP_NAMES)
-    x = np.empty((big, n))
-    s = np.empty((big, n, n))
-    nis = np.empty((big, ng))
-    innovations = np.full(z.shape, np.nan)
-    counts = np.zeros((ng, len(COUNT_FIELDS)), dtype=np.int64)
+    out = FilterRecord(x=np.empty((big, n)), s=np.empty((big, n, n)), nis=np.empty((big, ng)),
+                       innovations=np.full(z.shape, np.nan),
+                       counts=np.zeros((ng, len(COUNT_FIELDS)), dtype=np.int64))
+    gates = Gates(groups=cfg.groups, thr=cfg.thresholds, inflate=o.gate_mode == "inflate",
+                  reset_s=float(o.gate_reset_s))
+    repairs = filter_loop(t, u, z, prep.x0.copy(), tria(prep.s0), cfg.r, _unscented(cfg),
+                          gates, cfg.params, out)
+    return FilterResult(t=t, x=out.x, s=out.s, nis=out.nis, counts=out.counts,
+                        group_names=model.GROUP_NAMES, repairs=int(repairs),
+                        innovations=out.innovations)
+
+
+def _unscented(cfg: WindSetup) -> Any:
+    """The compiled loops' :class:`~estimation.filters.kernels.Unscented` of ``cfg``."""
+    from estimation.filters.kernels import Unscented
+
     w = cfg.weights
-    repairs = filter_loop(t, u, z, prep.x0.copy(), tria(prep.s0), w.wm, w.wc, w.gamma,
-                          cfg.qpar, cfg.gain, cfg.r, cfg.groups, cfg.thresholds,
-                          o.gate_mode == "inflate", float(o.gate_reset_s), bool(o.mean_state),
-                          o.reset_speed_m_s,
-                          x, s, nis, innovations, counts)
-    return FilterResult(t=t, x=x, s=s, nis=nis, counts=counts, group_names=model.GROUP_NAMES,
-                        repairs=int(repairs), innovations=innovations)
+    return Unscented(wm=w.wm, wc=w.wc, gamma=float(w.gamma),
+                     mean_state=bool(cfg.options.mean_state))
 
 
 def run_smoother(cfg: WindSetup, prep: Prepared, filtered: FilterResult,
@@ -170,9 +179,7 @@ def run_smoother(cfg: WindSetup, prep: Prepared, filtered: FilterResult,
 
     x = np.empty_like(filtered.x)
     s = np.empty_like(filtered.s)
-    w = cfg.weights
-    repairs = smooth_loop(filtered.t, u, filtered.x, filtered.s, w.wm, w.wc, w.gamma,
-                          cfg.qpar, bool(cfg.options.mean_state), cfg.options.reset_speed_m_s,
+    repairs = smooth_loop(filtered.t, u, filtered.x, filtered.s, _unscented(cfg), cfg.params,
                           x, s)
     return FilterResult(t=filtered.t, x=x, s=s, nis=filtered.nis, counts=filtered.counts,
                         group_names=filtered.group_names,

@@ -8,11 +8,14 @@ functions of :mod:`estimation.wind.model`) to rounding.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from estimation.filters.kernels import (
     FASTMATH,
+    GateState,
     mean_nb,
     njit,
     predict_nb,
@@ -22,18 +25,27 @@ from estimation.filters.kernels import (
     update_nb,
     workspace,
 )
-from estimation.wind.model import (
-    QP_BIAS,
-    QP_BIAS_WALK,
-    QP_GAIN,
-    QP_HEADING,
-    QP_HEADING_WALK,
-    QP_TAU,
-    QP_WALK_MAX,
-    QP_WALK_MIN,
-    QP_WALK_RATE,
-    QP_WALK_WINDOW,
-)
+from estimation.wind.model import U_ROT, U_WALK
+
+# the walk adaptation's state vector (adapt_walk): the lag-1 correlation sums C_h, V_h,
+# C_v, V_v, the previous fix's standardised innovations (3), its time, the two log walks
+ST_CH, ST_VH, ST_CV, ST_VV, ST_PREV, ST_T, ST_LOG_H, ST_LOG_V = 0, 1, 2, 3, 4, 7, 8, 9
+N_ST = 10
+
+
+class FilterRecord(NamedTuple):
+    """The outputs of :func:`filter_loop`, written in place."""
+
+    x: NDArray[np.float64]
+    """(N, n) the filtered means."""
+    s: NDArray[np.float64]
+    """(N, n, n) their lower square roots."""
+    nis: NDArray[np.float64]
+    """(N, groups) each group's NIS (NaN where none)."""
+    innovations: NDArray[np.float64]
+    """(N, nz) the standardised innovations (NaN where none)."""
+    counts: NDArray[np.int64]
+    """(groups, 5) the gate counts (:data:`estimation.filters.result.COUNT_FIELDS`)."""
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -95,29 +107,31 @@ def _hx(xs, u, k, gain, ic, ih, z, zs):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _sqrt_q(u, k, dt, qpar, g):
+def _sqrt_q(u, k, dt, p, g):
+    """The process-noise square root ``G`` of step ``k`` into ``g`` (n, n)
+    (:func:`estimation.wind.model.sqrt_q`; ``p`` the :class:`~estimation.wind.model.WindParams`)."""
     n = g.shape[0]
+    noise, lay = p.noise, p.layout
     rt = math.sqrt(dt)
     for i in range(n):
         for j in range(n):
             g[i, j] = 0.0
-    va = qpar[0] * rt
-    if dt > qpar[5]:
-        va = math.sqrt(va * va + qpar[6] * qpar[6])
+    va = noise.accel_std * rt
+    if dt > noise.max_step_s:
+        va = math.sqrt(va * va + noise.gap_std * noise.gap_std)
     for i in range(3):
         g[i, i] = va
-        sw = u[k, 18 + i] * rt
+        sw = u[k, U_WALK + i] * rt
         g[3 + i, 3 + i] = sw
         for j in range(3):  # -R^T diag(sw): element (j, i) = -R[i, j] sw_i
-            g[j, 3 + i] = -u[k, 9 + 3 * i + j] * sw
-    ic, ib, ih = int(qpar[QP_GAIN]), int(qpar[QP_BIAS]), int(qpar[QP_HEADING])
-    if ic >= 0:
-        g[ic, ic] = qpar[4] * rt
-    if ih >= 0:
-        g[ih, ih] = qpar[QP_HEADING_WALK] * rt
-    if ib >= 0:
+            g[j, 3 + i] = -u[k, U_ROT + 3 * i + j] * sw
+    if lay.gain >= 0:
+        g[lay.gain, lay.gain] = noise.gain_walk * rt
+    if lay.heading >= 0:
+        g[lay.heading, lay.heading] = noise.heading_walk * rt
+    if lay.bias >= 0:
         for i in range(3):
-            g[ib + i, ib + i] = qpar[QP_BIAS_WALK] * rt
+            g[lay.bias + i, lay.bias + i] = noise.bias_walk * rt
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -177,45 +191,71 @@ def _apply_t(xm, x, u, k, ic, ih, tvv, src, ncol, dst):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _reset(xm, x, s, u, k, ic, ih, min_speed, qa, qb, tvv, a, w):
+def _reset_work(n):
+    """The work arrays of the reset: ``Q(alpha, beta)`` of the two means and ``T_VV``
+    (3, 3), the product ``T S`` and the triangularisation's work (n, n)."""
+    return (np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((n, n)),
+            np.empty((n, n)))
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _reset(xm, x, s, u, k, ic, ih, min_speed, rw):
     """The covariance reset of :func:`estimation.wind.model.reset_matrix` in place of ``s``
     from the prior mean ``xm`` to the posterior ``x`` (input row ``u[k]``), where both air
-    speeds exceed ``min_speed``; ``qa``, ``qb``, ``tvv`` (3, 3), ``a``, ``w`` (n, n) are
-    work."""
+    speeds exceed ``min_speed``; ``rw`` the work arrays of :func:`_reset_work`."""
     n = x.shape[0]
+    qa, qb, tvv, a, w = rw
     if _reset_t(xm, x, min_speed, qa, qb, tvv):
         _apply_t(xm, x, u, k, ic, ih, tvv, s, n, a)
         tria_nb(a, n, n, s, w)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def adapt_walk(inn, u, k, t, qpar, st):
-    """The wind walk of step ``k -> k + 1`` into ``u[k, 18:21]``: at a GPS fix (finite
-    ``inn[k, 0:3]``, the standardised innovations) the lag-1 correlation of the horizontal
-    and vertical GPS innovations is updated and the log walks move by ``rate dt rho``
-    (:mod:`estimation.wind.adapt`). ``st`` (10,): the correlation sums, the previous fix's
-    innovations and time, the two log walks."""
-    window, lo, hi = qpar[QP_WALK_WINDOW], qpar[QP_WALK_MIN], qpar[QP_WALK_MAX]
-    rate = qpar[QP_WALK_RATE]
+def adapt_walk(inn, u, k, t, walk, st):
+    """The wind walk of step ``k -> k + 1`` into ``u[k, U_WALK:U_WALK + 3]``: at a GPS fix
+    (finite ``inn[k, 0:3]``, the standardised innovations ``e``) the lag-1 correlations of
+    the horizontal and vertical GPS innovations are updated and the log walks move
+    (:mod:`estimation.wind.adapt`, ``walk`` the
+    :class:`~estimation.wind.model.WalkAdaptation`)::
+
+        lam = exp(-dt / T),   C <- lam C + (1 - lam) e_k e_k-1,   V <- lam V + (1 - lam) e_k^2
+        log sigma_w <- clip(log sigma_w + kappa dt C / V, log lo, log hi)
+
+    ``st`` (:data:`N_ST`,): the state, indexed by the ``ST_*`` constants."""
+    lo, hi = math.log(walk.lo), math.log(walk.hi)
     if math.isfinite(inn[k, 0]) and math.isfinite(inn[k, 1]) and math.isfinite(inn[k, 2]):
-        if math.isfinite(st[7]):
-            dt = t[k] - st[7]
-            lam = math.exp(-dt / window)
-            ch = 0.5 * (inn[k, 0] * st[4] + inn[k, 1] * st[5])
+        prev = ST_PREV
+        if math.isfinite(st[ST_T]):
+            dt = t[k] - st[ST_T]
+            lam = math.exp(-dt / walk.window_s)
+            ch = 0.5 * (inn[k, 0] * st[prev] + inn[k, 1] * st[prev + 1])
             vh = 0.5 * (inn[k, 0] * inn[k, 0] + inn[k, 1] * inn[k, 1])
-            st[0] = lam * st[0] + (1.0 - lam) * ch
-            st[1] = lam * st[1] + (1.0 - lam) * vh
-            st[2] = lam * st[2] + (1.0 - lam) * inn[k, 2] * st[6]
-            st[3] = lam * st[3] + (1.0 - lam) * inn[k, 2] * inn[k, 2]
-            st[8] = min(max(st[8] + rate * dt * st[0] / st[1], math.log(lo)), math.log(hi))
-            st[9] = min(max(st[9] + rate * dt * st[2] / st[3], math.log(lo)), math.log(hi))
+            st[ST_CH] = lam * st[ST_CH] + (1.0 - lam) * ch
+            st[ST_VH] = lam * st[ST_VH] + (1.0 - lam) * vh
+            st[ST_CV] = lam * st[ST_CV] + (1.0 - lam) * inn[k, 2] * st[prev + 2]
+            st[ST_VV] = lam * st[ST_VV] + (1.0 - lam) * inn[k, 2] * inn[k, 2]
+            st[ST_LOG_H] = min(max(st[ST_LOG_H] + walk.rate * dt * st[ST_CH] / st[ST_VH], lo),
+                               hi)
+            st[ST_LOG_V] = min(max(st[ST_LOG_V] + walk.rate * dt * st[ST_CV] / st[ST_VV], lo),
+                               hi)
         for i in range(3):
-            st[4 + i] = inn[k, i]
-        st[7] = t[k]
-    wh = math.exp(st[8])
-    u[k, 18] = wh
-    u[k, 19] = wh
-    u[k, 20] = math.exp(st[9])
+            st[prev + i] = inn[k, i]
+        st[ST_T] = t[k]
+    wh = math.exp(st[ST_LOG_H])
+    u[k, U_WALK] = wh
+    u[k, U_WALK + 1] = wh
+    u[k, U_WALK + 2] = math.exp(st[ST_LOG_V])
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def walk_state(walk):
+    """The starting state of :func:`adapt_walk`: unit variances, no previous fix, the
+    options' walks."""
+    st = np.zeros(N_ST)
+    st[ST_VH] = st[ST_VV] = 1.0
+    st[ST_T] = np.nan
+    st[ST_LOG_H], st[ST_LOG_V] = math.log(walk.walk_h), math.log(walk.walk_d)
+    return st
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -240,107 +280,143 @@ def _innovations(zs, z, k, wm, wc, r, mean_state, out):
         out[k, j] = (z[k, j] - zm) / math.sqrt(var)
 
 
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def _store(x, s, k, x_out, s_out):
+    """``x_out[k] = x``, ``s_out[k] = s``."""
+    n = x.shape[0]
+    for i in range(n):
+        x_out[k, i] = x[i]
+        for j in range(n):
+            s_out[k, i, j] = s[i, j]
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def _has_sample(z, k):
+    """True if row ``k`` of ``z`` has a finite measurement."""
+    have = False
+    for j in range(z.shape[1]):
+        if math.isfinite(z[k, j]):
+            have = True
+    return have
+
+
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def filter_loop(t, u, z, x0, s0, wm, wc, gamma, qpar, gain, r, groups, thr, inflate, reset_s,
-                mean_state, reset_speed, x_out, s_out, nis_out, inn_out, counts):
-    """Filter the record in place of ``x_out`` (N, n), ``s_out`` (N, n, n), ``nis_out``
-    (N, groups), ``inn_out`` (N, nz: the standardised innovations, NaN where none),
-    ``counts`` (groups, 5); returns the number of covariance repairs.
-    ``reset_speed``: the covariance reset after each update where both air speeds exceed it
-    (:func:`_reset`; inf: none)."""
-    big = t.shape[0]
+def filter_loop(t, u, z, x0, s0, r, ut, gates, p, out):
+    """The square-root UKF over the record, in place of ``out``; returns the number of
+    covariance repairs.
+
+    Parameters
+    ----------
+    t, u, z : (N,), (N, NU), (N, nz)
+        Times, inputs (:data:`estimation.wind.model.INPUTS`; with the walk adaptation on,
+        the walk columns are written) and measurements (NaN: no sample).
+    x0, s0 : (n,), (n, n)
+        The prior mean and lower square root.
+    r : (nz, nz)
+        The measurement noise covariance.
+    ut : :class:`~estimation.filters.kernels.Unscented`
+    gates : :class:`~estimation.filters.kernels.Gates`
+    p : :class:`~estimation.wind.model.WindParams`
+        The layout, noises and walk adaptation; ``p.reset_speed``: the covariance reset after
+        each update where both air speeds exceed it (:func:`_reset`; inf: none).
+    out : :class:`FilterRecord`
+
+    Each step: predict from ``k - 1`` (sigma points, :func:`_fx`, :func:`_sqrt_q`, then
+    :func:`~estimation.filters.kernels.predict_nb`), then, with a sample, the standardised
+    innovations and the gated update on redrawn sigma points (:func:`_hx`,
+    :func:`~estimation.filters.kernels.update_nb`) and the reset, then the walk adaptation.
+    """
     n = x0.shape[0]
-    nz = z.shape[1]
-    ng = counts.shape[0]
     m = 2 * n + 1
+    lay = p.layout
     x = x0.copy()
     s = s0.copy()
     xs = np.empty((m, n))
     ys = np.empty((m, n))
-    zs = np.zeros((m, nz))
+    zs = np.zeros((m, z.shape[1]))
     g = np.empty((n, n))
-    since = np.full(ng, np.nan)
-    mats, vecs = workspace(n, nz, n)
-    comps = np.empty(nz, dtype=np.int64)
-    ic, ib, ih = int(qpar[QP_GAIN]), int(qpar[QP_BIAS]), int(qpar[QP_HEADING])
+    state = GateState(np.full(out.counts.shape[0], np.nan), out.counts, out.nis)
+    ws = workspace(n, z.shape[1], n)
     xm = np.empty(n)
-    qa = np.empty((3, 3))
-    qb = np.empty((3, 3))
-    tvv = np.empty((3, 3))
-    ra = np.empty((n, n))
-    rw = np.empty((n, n))
+    reset_work = _reset_work(n)
     repairs = 0
-    adapt = qpar[QP_WALK_WINDOW] > 0.0
-    st = np.zeros(10)  # the walk adaptation's state (adapt_walk), from the options' walks
-    st[1] = st[3] = 1.0
-    st[7] = np.nan
-    st[8], st[9] = math.log(qpar[1]), math.log(qpar[3])
-    for k in range(big):
-        dt = t[k] - t[k - 1] if k > 0 else 0.0
+    adapt = p.walk.window_s > 0.0
+    st = walk_state(p.walk)
+    wm, wc, inn, nis = ut.wm, ut.wc, out.innovations, out.nis  # bound once: see workspace()
+    for k in range(t.shape[0]):
         if k > 0:
-            sigma_nb(x, s, n, gamma, xs)
-            _fx(xs, u, k - 1, dt, qpar[QP_TAU], ib, ys)
-            _sqrt_q(u, k - 1, dt, qpar, g)
-            repairs += int(predict_nb(ys, n, wm, wc, g, n, mean_state, x, s, mats, vecs))
-        have = False
-        for j in range(nz):
-            if math.isfinite(z[k, j]):
-                have = True
+            dt = t[k] - t[k - 1]
+            sigma_nb(x, s, ut.gamma, xs)
+            _fx(xs, u, k - 1, dt, p.noise.tau_d_s, lay.bias, ys)
+            _sqrt_q(u, k - 1, dt, p, g)
+            repairs += int(predict_nb(ys, g, n, ut, x, s, ws))
         for i in range(n):
             xm[i] = x[i]
-        if have:
-            sigma_nb(x, s, n, gamma, xs)
-            _hx(xs, u, k, gain, ic, ih, z, zs)
-            _innovations(zs, z, k, wm, wc, r, mean_state, inn_out)
-            repairs += update_nb(t[k], k, x, s, n, xs, zs, z, groups, thr, inflate, reset_s, r,
-                                 wm, wc, mean_state, since, counts, nis_out, mats, vecs, comps)
-            if reset_speed < math.inf:
-                _reset(xm, x, s, u, k, ic, ih, reset_speed, qa, qb, tvv, ra, rw)
+        if _has_sample(z, k):
+            sigma_nb(x, s, ut.gamma, xs)
+            _hx(xs, u, k, p.gain, lay.gain, lay.heading, z, zs)
+            _innovations(zs, z, k, wm, wc, r, ut.mean_state, inn)
+            repairs += update_nb(t[k], k, x, s, xs, zs, z, r, ut, gates, state, ws)
+            if p.reset_speed < math.inf:
+                _reset(xm, x, s, u, k, lay.gain, lay.heading, p.reset_speed, reset_work)
         else:
-            for gi in range(ng):
-                nis_out[k, gi] = np.nan
+            for gi in range(nis.shape[1]):
+                nis[k, gi] = np.nan
         if adapt:
-            adapt_walk(inn_out, u, k, t, qpar, st)
-        for i in range(n):
-            x_out[k, i] = x[i]
-            for j in range(n):
-                s_out[k, i, j] = s[i, j]
+            adapt_walk(inn, u, k, t, p.walk, st)
+        _store(x, s, k, out.x, out.s)
     return repairs
 
 
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def _undo_reset(xf1, xp, u, k1, p, xn, sn, dv, dvt, rw):
+    """Take the smoothed ``xn``, ``sn`` at ``k1`` back from the frame of the filter's reset
+    posterior ``xf1`` to that of its prediction ``xp``: ``T' = T(x+ -> x-)``,
+    ``xn <- x+ + T' (xn - x+)``, ``sn <- tria(T' sn)`` (:mod:`estimation.filters.urts`);
+    ``dv``, ``dvt`` (n, 1) and ``rw`` (:func:`_reset_work`) are work."""
+    n = xn.shape[0]
+    qa, qb, tvv, ra, w = rw
+    if not _reset_t(xf1, xp, p.reset_speed, qa, qb, tvv):
+        return
+    lay = p.layout
+    for i in range(n):
+        dv[i, 0] = xn[i] - xf1[i]
+    _apply_t(xf1, xp, u, k1, lay.gain, lay.heading, tvv, dv, 1, dvt)
+    for i in range(n):
+        xn[i] = xf1[i] + dvt[i, 0]
+    _apply_t(xf1, xp, u, k1, lay.gain, lay.heading, tvv, sn, n, ra)
+    tria_nb(ra, n, n, sn, w)
+
+
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def smooth_loop(t, u, xf, sf, wm, wc, gamma, qpar, mean_state, reset_speed, x_out, s_out):
-    """The square-root unscented RTS smoother over a filtered record, in place of ``x_out``,
-    ``s_out``; returns the number of covariance repairs. ``reset_speed``: the filter's
-    covariance reset, undone on the smoothed ``k + 1`` before each step
-    (:mod:`estimation.filters.urts`; inf: none)."""
+def smooth_loop(t, u, xf, sf, ut, p, x_out, s_out):
+    """The square-root unscented RTS smoother over a filtered record ``xf`` (N, n), ``sf``
+    (N, n, n), in place of ``x_out``, ``s_out``; returns the number of covariance repairs.
+
+    Each backward step repeats the filter's prediction ``k -> k + 1`` (sigma points of the
+    filtered ``k``, :func:`_fx`, :func:`_sqrt_q`), undoes the filter's covariance reset on
+    the smoothed ``k + 1`` where ``p.reset_speed`` < inf (:func:`_undo_reset`), and takes the
+    step :func:`~estimation.filters.kernels.smooth_nb`; ``ut`` the
+    :class:`~estimation.filters.kernels.Unscented`, ``p`` the
+    :class:`~estimation.wind.model.WindParams` of the filter.
+    """
     big, n = xf.shape
     m = 2 * n + 1
     xs = np.empty((m, n))
     ys = np.empty((m, n))
     g = np.empty((n, n))
-    mats, vecs = workspace(n, n, n)
+    ws = workspace(n, n, n)
     xk = np.empty(n)
     sk = np.empty((n, n))
-    xn = np.empty(n)
-    sn = np.empty((n, n))
+    xn = xf[big - 1].copy()
+    sn = sf[big - 1].copy()
     xo = np.empty(n)
     so = np.empty((n, n))
-    ic, ib, ih = int(qpar[QP_GAIN]), int(qpar[QP_BIAS]), int(qpar[QP_HEADING])
     xp = np.empty(n)
     dv = np.empty((n, 1))
     dvt = np.empty((n, 1))
-    qa = np.empty((3, 3))
-    qb = np.empty((3, 3))
-    tvv = np.empty((3, 3))
-    ra = np.empty((n, n))
-    rw = np.empty((n, n))
-    for i in range(n):
-        xn[i] = xf[big - 1, i]
-        x_out[big - 1, i] = xn[i]
-        for j in range(n):
-            sn[i, j] = sf[big - 1, i, j]
-            s_out[big - 1, i, j] = sn[i, j]
+    rw = _reset_work(n)
+    _store(xn, sn, big - 1, x_out, s_out)
     repairs = 0
     for k in range(big - 2, -1, -1):
         dt = t[k + 1] - t[k]
@@ -348,25 +424,16 @@ def smooth_loop(t, u, xf, sf, wm, wc, gamma, qpar, mean_state, reset_speed, x_ou
             xk[i] = xf[k, i]
             for j in range(n):
                 sk[i, j] = sf[k, i, j]
-        sigma_nb(xk, sk, n, gamma, xs)
-        _fx(xs, u, k, dt, qpar[QP_TAU], ib, ys)
-        _sqrt_q(u, k, dt, qpar, g)
-        if reset_speed < math.inf:
-            mean_nb(ys, n, wm, mean_state, xp)
-            if _reset_t(xf[k + 1], xp, reset_speed, qa, qb, tvv):
-                for i in range(n):
-                    dv[i, 0] = xn[i] - xf[k + 1, i]
-                _apply_t(xf[k + 1], xp, u, k + 1, ic, ih, tvv, dv, 1, dvt)
-                for i in range(n):
-                    xn[i] = xf[k + 1, i] + dvt[i, 0]
-                _apply_t(xf[k + 1], xp, u, k + 1, ic, ih, tvv, sn, n, ra)
-                tria_nb(ra, n, n, sn, rw)
-        repairs += int(smooth_nb(xk, sk, xs, ys, n, xn, sn, wm, wc, g, n, mean_state, xo, so,
-                                 mats, vecs))
+        sigma_nb(xk, sk, ut.gamma, xs)
+        _fx(xs, u, k, dt, p.noise.tau_d_s, p.layout.bias, ys)
+        _sqrt_q(u, k, dt, p, g)
+        if p.reset_speed < math.inf:
+            mean_nb(ys, ut, xp)
+            _undo_reset(xf[k + 1], xp, u, k + 1, p, xn, sn, dv, dvt, rw)
+        repairs += int(smooth_nb(xk, sk, xs, ys, xn, sn, g, n, ut, xo, so, ws))
         for i in range(n):
             xn[i] = xo[i]
-            x_out[k, i] = xo[i]
             for j in range(n):
                 sn[i, j] = so[i, j]
-                s_out[k, i, j] = so[i, j]
+        _store(xo, so, k, x_out, s_out)
     return repairs

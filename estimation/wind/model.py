@@ -65,8 +65,8 @@ to the air velocity is off by that angle, a second-order error against the walk 
          [0,                    0,                            0,       sigma_b sqrt(dt) I]]
 
 (the rows and columns of ``c``, ``dpsi`` (``sigma_psi sqrt(dt)`` on its diagonal) and ``b``
-only where the state has them: their indices are the :data:`Q_PARAMS` ``gain_index``,
-``heading_index`` and ``bias_index`` of the packed parameter vector, -1 for none).
+only where the state has them: their indices are the :class:`Layout`'s ``gain``,
+``heading`` and ``bias``, -1 for none; the noises are :class:`ProcessNoise`).
 
 A step longer than ``max_step_s`` (a hole in the log's time base) adds ``gap_std_m_s`` of
 noise to ``u, v, w``: the held IMU sample no longer describes the interval.
@@ -135,22 +135,9 @@ INPUTS = ("p", "q", "r", "ax", "ay", "az", "g_bx", "g_by", "g_bz",
           "r00", "r01", "r02", "r10", "r11", "r12", "r20", "r21", "r22",
           "walk_n", "walk_e", "walk_d")
 NU = len(INPUTS)
-Q_PARAMS = ("accel_std_m_s2_sqrt_s", "wind_n_walk", "wind_e_walk", "wind_d_walk", "gain_walk",
-            "max_step_s", "gap_std_m_s", "wind_d_tau_s", "gain_index", "bias_index",
-            "bias_walk", "heading_index", "heading_walk", "walk_window_s", "walk_min",
-            "walk_max", "walk_rate")
-"""The packed parameter vector of the compiled loops, in this order (:data:`QP_GAIN` ...
-name the positions the loops read)."""
-QP_TAU = Q_PARAMS.index("wind_d_tau_s")
-QP_GAIN = Q_PARAMS.index("gain_index")
-QP_BIAS = Q_PARAMS.index("bias_index")
-QP_BIAS_WALK = Q_PARAMS.index("bias_walk")
-QP_HEADING = Q_PARAMS.index("heading_index")
-QP_HEADING_WALK = Q_PARAMS.index("heading_walk")
-QP_WALK_WINDOW = Q_PARAMS.index("walk_window_s")
-QP_WALK_MIN = Q_PARAMS.index("walk_min")
-QP_WALK_MAX = Q_PARAMS.index("walk_max")
-QP_WALK_RATE = Q_PARAMS.index("walk_rate")
+U_GYRO, U_ACCEL, U_GRAVITY, U_ROT, U_WALK = 0, 3, 6, 9, 18
+"""The first columns of the gyro, accelerometer, gravity, ``R_b2n`` (row-major) and wind
+walk inputs in :data:`INPUTS`."""
 
 
 class Layout(NamedTuple):
@@ -170,6 +157,55 @@ def layout(estimate_scale: bool, estimate_bias: bool, estimate_heading: bool = F
     ib = 6 + int(estimate_scale) + int(estimate_heading) if estimate_bias else -1
     return Layout(6 + int(estimate_scale) + int(estimate_heading) + 3 * int(estimate_bias),
                   ic, ih, ib)
+
+
+class ProcessNoise(NamedTuple):
+    """The process noise of the model (module docstring), from the options."""
+
+    accel_std: float
+    """``sigma_a`` on ``u, v, w`` (m/s^2/sqrt(s))."""
+    gain_walk: float
+    """``sigma_c`` (1/sqrt(s))."""
+    heading_walk: float
+    """``sigma_psi`` (rad/sqrt(s))."""
+    bias_walk: float
+    """``sigma_b`` (m/s^2/sqrt(s))."""
+    max_step_s: float
+    """A step longer than this is a hole in the time base..."""
+    gap_std: float
+    """... and adds this noise to ``u, v, w`` (m/s)."""
+    tau_d_s: float
+    """The vertical wind's Gauss-Markov time constant (s; 0: a random walk)."""
+
+
+class WalkAdaptation(NamedTuple):
+    """The wind walk's adaptation (:mod:`estimation.wind.adapt`), off with ``window_s`` 0."""
+
+    window_s: float
+    """``T``, the correlation window (s)."""
+    lo: float
+    """The smallest walk (m/s/sqrt(s))."""
+    hi: float
+    """The largest walk."""
+    rate: float
+    """``kappa`` (1/s)."""
+    walk_h: float
+    """The starting horizontal walk."""
+    walk_d: float
+    """The starting vertical walk."""
+
+
+class WindParams(NamedTuple):
+    """The parameters of the compiled filter and smoother loops (:mod:`estimation.wind.kernel`)
+    and of :func:`sqrt_q`: named tuples of scalars, which numba passes by value."""
+
+    layout: Layout
+    noise: ProcessNoise
+    walk: WalkAdaptation
+    gain: float
+    """The fixed pitot gain ``c`` where it is not a state."""
+    reset_speed: float
+    """The covariance reset where both air speeds exceed it (m/s; inf: no reset)."""
 
 
 def state_names(estimate_scale: bool, estimate_bias: bool, estimate_heading: bool = False
@@ -263,28 +299,27 @@ def hx(xs: NDArray[np.float64], u: NDArray[np.float64], gain: float = 1.0,
     return out
 
 
-def sqrt_q(u: NDArray[np.float64], dt: float, qpar: NDArray[np.float64], n: int
-           ) -> NDArray[np.float64]:
+def sqrt_q(u: NDArray[np.float64], dt: float, p: WindParams) -> NDArray[np.float64]:
     """The process-noise square root ``G`` (n, n) of a step (module docstring)."""
-    sa, _, _, _, sk, max_step, gap = qpar[:7]
-    ic, ib, ih = int(qpar[QP_GAIN]), int(qpar[QP_BIAS]), int(qpar[QP_HEADING])
+    n, ic, ih, ib = p.layout
+    noise = p.noise
     rt = math.sqrt(dt)
     rot = u[9:18].reshape(3, 3)
     g = np.zeros((n, n))
-    va = sa * rt
-    if dt > max_step:
-        va = math.sqrt(va * va + gap * gap)
+    va = noise.accel_std * rt
+    if dt > noise.max_step_s:
+        va = math.sqrt(va * va + noise.gap_std * noise.gap_std)
     sw = u[18:21] * rt
     g[0:3, 0:3] = va * np.eye(3)
     g[0:3, 3:6] = -rot.T * sw[None, :]
     g[3:6, 3:6] = np.diag(sw)
     if ic >= 0:
-        g[ic, ic] = sk * rt
+        g[ic, ic] = noise.gain_walk * rt
     if ih >= 0:
-        g[ih, ih] = qpar[QP_HEADING_WALK] * rt
+        g[ih, ih] = noise.heading_walk * rt
     if ib >= 0:
         for i in range(3):
-            g[ib + i, ib + i] = qpar[QP_BIAS_WALK] * rt
+            g[ib + i, ib + i] = noise.bias_walk * rt
     return g
 
 
