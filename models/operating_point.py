@@ -221,30 +221,9 @@ def operating_point(
     ValueError
         The model lacks CP or the motor constants, or an input is not finite / out of range.
     """
-    missing = [name for name, part in (("cp", model.cp_fit), ("motor", model.motor_fit))
-               if part is None]
-    if missing:
-        raise ValueError(f"the model has no {' or '.join(missing)} fit: the operating point "
-                         "needs the torque, voltage, current and throttle of the bench data")
-    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (
-        pulse_us, airspeed_m_s, rho_kg_m3, source_voltage_v, source_resistance_ohm)))
-    for name, a in zip(("pulse_us", "airspeed_m_s", "rho_kg_m3", "source_voltage_v",
-                        "source_resistance_ohm"), arrays, strict=True):
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite")
+    arrays = _checked_inputs(model, pulse_us, airspeed_m_s, rho_kg_m3, source_voltage_v,
+                             source_resistance_ohm)
     pulse, v, rho, v_s, r_s = (np.atleast_1d(a).ravel() for a in arrays)
-    for name, a, lo in (("airspeed_m_s", v, 0.0), ("source_resistance_ohm", r_s, 0.0)):
-        if np.any(a < lo):
-            raise ValueError(f"{name} must be >= 0")
-    for name, a in (("rho_kg_m3", rho), ("source_voltage_v", v_s)):
-        if np.any(a <= 0):
-            raise ValueError(f"{name} must be > 0")
-    m = model.motor_fit
-    assert m is not None
-    if not (m.r_ohm > 0 and m.kt_nm_per_a > 0):
-        raise ValueError(f"the motor fit's R = {m.r_ohm:.4g} ohm and Kt = "
-                         f"{m.kt_nm_per_a:.4g} N m/A must be > 0 for an operating point "
-                         "(refit with the ESC's calibrated pulse range)")
     drive = _Drive(model, lack_of_fit)
     duty = drive.esc.duty(pulse)
     args = (duty, v, rho, v_s, r_s)
@@ -273,6 +252,38 @@ def operating_point(
         shaft_power_w=res(torque * w), eta_total=res(thrust * v / p_el),
         in_range=ok.reshape(shape),
     )
+
+
+def _checked_inputs(model: PropulsionModel, *inputs: ArrayLike) -> list[np.ndarray]:
+    """The inputs broadcast to one shape, or ValueError naming the bad one (and the model
+    parts an operating point needs: CP and motor constants with R > 0, Kt > 0)."""
+    pulse_us, airspeed_m_s, rho_kg_m3, source_voltage_v, source_resistance_ohm = inputs
+    missing = [name for name, part in (("cp", model.cp_fit), ("motor", model.motor_fit))
+               if part is None]
+    if missing:
+        raise ValueError(f"the model has no {' or '.join(missing)} fit: the operating point "
+                         "needs the torque, voltage, current and throttle of the bench data")
+    arrays = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (
+        pulse_us, airspeed_m_s, rho_kg_m3, source_voltage_v, source_resistance_ohm)))
+    for name, a in zip(("pulse_us", "airspeed_m_s", "rho_kg_m3", "source_voltage_v",
+                        "source_resistance_ohm"), arrays, strict=True):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite")
+    flat = [np.atleast_1d(a).ravel() for a in arrays]
+    v, rho, v_s, r_s = flat[1:]
+    for name, a, lo in (("airspeed_m_s", v, 0.0), ("source_resistance_ohm", r_s, 0.0)):
+        if np.any(a < lo):
+            raise ValueError(f"{name} must be >= 0")
+    for name, a in (("rho_kg_m3", rho), ("source_voltage_v", v_s)):
+        if np.any(a <= 0):
+            raise ValueError(f"{name} must be > 0")
+    m = model.motor_fit
+    assert m is not None
+    if not (m.r_ohm > 0 and m.kt_nm_per_a > 0):
+        raise ValueError(f"the motor fit's R = {m.r_ohm:.4g} ohm and Kt = "
+                         f"{m.kt_nm_per_a:.4g} N m/A must be > 0 for an operating point "
+                         "(refit with the ESC's calibrated pulse range)")
+    return list(arrays)
 
 
 def _uncertainty(drive: _Drive, w: Array, args: tuple[Array, ...]) -> tuple[Array, Array, Array]:
