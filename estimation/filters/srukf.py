@@ -295,7 +295,7 @@ def _gate(model: SquareRootUKF, sz: NDArray[np.float64], nu: NDArray[np.float64]
     for g in np.unique(grp):
         pos = np.flatnonzero(grp == g)
         rows = sz[pos]
-        y = solve_lower(np.linalg.cholesky(rows @ rows.T), nu[pos])
+        y = solve_lower(np.asarray(np.linalg.cholesky(rows @ rows.T), dtype=np.float64), nu[pos])
         nis[g] = float(y @ y)
         gate.counts[g, 0] += 1
         thr = model._thresholds[pos.size]
@@ -321,14 +321,13 @@ def _downdate(s: NDArray[np.float64], um: NDArray[np.float64]
               ) -> tuple[NDArray[np.float64], bool]:
     """``S = cholupdate(S, U, -1)``, one downdate per column of ``U = K Sz``, or the repair
     of ``S S^T - U U^T`` if one fails (True)."""
-    s_new: NDArray[np.float64] | None = s
+    cur = s
     for j in range(um.shape[1]):
-        s_new = cholupdate(s_new, um[:, j], -1.0)
-        if s_new is None:
-            break
-    if s_new is None:
-        return repair(s @ s.T - um @ um.T), True
-    return s_new, False
+        nxt = cholupdate(cur, um[:, j], -1.0)
+        if nxt is None:
+            return repair(s @ s.T - um @ um.T), True
+        cur = nxt
+    return cur, False
 
 
 def _check_inputs(model: SquareRootUKF, t: ArrayLike, u: ArrayLike, z: ArrayLike,
