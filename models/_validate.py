@@ -34,7 +34,7 @@ def require_finite(name: str, value: ArrayLike) -> NDArray[np.float64]:
     if type(value) is float or type(value) is int:
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
-        return float(value)  # type: ignore[return-value]
+        return float(value)
     arr = as_array(value)
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {value!r}")

@@ -23,8 +23,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from numpy.typing import ArrayLike
-
 from models._validate import FloatOrArray, require_finite, require_non_negative, require_positive
 
 DEG = math.pi / 180.0
@@ -69,21 +67,21 @@ class Polar:
         """Lift-curve slope per degree."""
         return self.cla_per_rad * DEG
 
-    def cl(self, alpha_rad: ArrayLike) -> FloatOrArray:
+    def cl(self, alpha_rad: FloatOrArray) -> FloatOrArray:
         """Lift coefficient ``CL = CL0 + CLalpha alpha`` (alpha in rad)."""
-        return self.cl0 + self.cla_per_rad * alpha_rad  # type: ignore[operator]
+        return self.cl0 + self.cla_per_rad * alpha_rad
 
-    def cd(self, cl: ArrayLike) -> FloatOrArray:
+    def cd(self, cl: FloatOrArray) -> FloatOrArray:
         """Drag coefficient ``CD = CD0 + k CL^2``."""
-        return self.cd0 + self.k * cl * cl  # type: ignore[operator]
+        return self.cd0 + self.k * cl * cl
 
-    def cd_of_alpha(self, alpha_rad: ArrayLike) -> FloatOrArray:
+    def cd_of_alpha(self, alpha_rad: FloatOrArray) -> FloatOrArray:
         """Drag coefficient at an angle of attack, ``CD(CL(alpha))``."""
         return self.cd(self.cl(alpha_rad))
 
-    def alpha_for_cl(self, cl: ArrayLike) -> FloatOrArray:
+    def alpha_for_cl(self, cl: FloatOrArray) -> FloatOrArray:
         """Angle of attack (rad) that gives ``cl``: ``alpha = (CL - CL0) / CLalpha``."""
-        return (cl - self.cl0) / self.cla_per_rad  # type: ignore[operator]
+        return (cl - self.cl0) / self.cla_per_rad
 
     @property
     def cl_max_ld(self) -> float:

@@ -208,8 +208,11 @@ def rotor_equilibrium(
     scalar = all(np.ndim(x) == 0 for x in (duty, airspeed_m_s, rho_kg_m3))
     d, v, rho = (np.atleast_1d(a).ravel() for a in np.broadcast_arrays(
         *(np.asarray(x, dtype=np.float64) for x in (duty, airspeed_m_s, rho_kg_m3))))
-    f = drivetrain_balance(*((float(x[0]) for x in (d, v, rho)) if scalar else (d, v, rho)),
-                           motor, esc, supply, propeller)
+    if scalar:
+        f = drivetrain_balance(float(d[0]), float(v[0]), float(rho[0]), motor, esc, supply,
+                               propeller)
+    else:
+        f = drivetrain_balance(d, v, rho, motor, esc, supply, propeller)
     lo, hi = bracket if bracket is not None else default_bracket(f, d, v, motor, supply,
                                                                 propeller)
     lo_a, hi_a = (np.broadcast_to(np.asarray(x, dtype=np.float64), d.shape) for x in (lo, hi))
@@ -217,12 +220,12 @@ def rotor_equilibrium(
     w = np.where(res.found, res.omega_rad_s, 0.0)
     if scalar:
         wf, vf, rf, df = float(w[0]), float(v[0]), float(rho[0]), float(d[0])
-        n = wf / TWO_PI
+        nf = wf / TWO_PI
         return RotorEquilibrium(
-            omega_rad_s=wf, rpm=60.0 * n, found=bool(res.found[0]),
+            omega_rad_s=wf, rpm=60.0 * nf, found=bool(res.found[0]),
             electrical=electrical_state(df, wf, motor, esc, supply),
-            thrust_n=float(propeller.thrust_n(rf, n, vf)),
-            propeller_torque_nm=float(propeller.torque_nm(rf, n, vf)))
+            thrust_n=float(propeller.thrust_n(rf, nf, vf)),
+            propeller_torque_nm=float(propeller.torque_nm(rf, nf, vf)))
     n = w / TWO_PI
     return RotorEquilibrium(
         omega_rad_s=w, rpm=60.0 * n, found=res.found,

@@ -58,7 +58,7 @@ class PropellerCoefficients:
     def _clamp(self, j: ArrayLike) -> np.ndarray:
         jj = require_finite("j", j)
         if type(jj) is float:  # the simulator's scalar fast path (np.clip costs ~7 us)
-            return min(max(jj, 0.0), self.j_max)  # type: ignore[return-value]
+            return min(max(jj, 0.0), self.j_max)
         return np.clip(jj, 0.0, self.j_max)
 
     def _poly(self, j: ArrayLike, c: tuple[float, ...]) -> FloatOrArray:

@@ -151,7 +151,11 @@ def thrust_in_flight(
         a, b = np.full(v.shape, max(lo, 1e-3)), np.full(v.shape, hi)
         ga, gb = g(a, r), g(b, r)
         bracket = usable & (ga >= 0) & (gb <= 0)
-        root = bisect_falling(lambda jv, r=r: g(jv, r), a, b)
+
+        def g_at(jv: Array, rv: Array = r) -> Array:  # this pass's rpm, bound now
+            return g(jv, rv)
+
+        root = bisect_falling(g_at, a, b)
         j = np.where(bracket, root, np.nan)
         r = np.where(bracket, 60.0 * v / (np.where(bracket, j, 1.0) * d), r)
     ok = np.isfinite(j) & _rpm_ok(model, r)
