@@ -74,17 +74,19 @@ def steady_points(
     d_m = b.propeller.diameter_m
     eq = equilibria(b, airspeeds_m_s, pulses_us, rho)
     el = eq.electrical
+    omega, thrust = np.asarray(eq.omega_rad_s), np.asarray(eq.thrust_n)
+    q_m, v_bus, i_bus = (np.asarray(x) for x in (el.motor_torque_nm, el.bus_voltage_v,
+                                                 el.bus_current_a))
     i = -1
     for v in airspeeds_m_s:
         for pulse in pulses_us:
             i += 1
-            n_s = float(eq.omega_rad_s[i]) / (2.0 * math.pi)
+            n_s = float(omega[i]) / (2.0 * math.pi)
             t = {
                 "airspeed_m_s": v, "rho_kg_m3": rho, "pwm_us": float(pulse),
-                "rpm": 60.0 * n_s, "thrust_n": float(eq.thrust_n[i]),
-                "torque_nm": float(el.motor_torque_nm[i]),
-                "voltage_v": float(el.bus_voltage_v[i]),
-                "current_a": float(el.bus_current_a[i]), "n_samples": n,
+                "rpm": 60.0 * n_s, "thrust_n": float(thrust[i]),
+                "torque_nm": float(q_m[i]), "voltage_v": float(v_bus[i]),
+                "current_a": float(i_bus[i]), "n_samples": n,
                 "prop_diameter_m": d_m, "duty": float(b.esc.duty_of_pulse(pulse)),
             }
             truth.append(t)

@@ -55,8 +55,11 @@ def motor_of(sources: list[Source], esc: EscAssumption, log: TextIO) -> MotorFit
         print(f"note: motor constants not fitted: {why}", file=log)
         return None
     src = with_el[0]
+    points = src.points
+    assert points is not None  # with_el holds only sources with points
+    v, i, rpm, q, pulse = (points[c].to_numpy(float) for c in MOTOR_COLUMNS)
     try:
-        m = fit_motor(*(src.points[c].to_numpy(float) for c in MOTOR_COLUMNS), esc=esc)
+        m = fit_motor(v, i, rpm, q, pulse, esc=esc)
     except ValueError as exc:
         print(f"note: {src.name}: motor constants not fitted: {exc}", file=log)
         return None
@@ -92,9 +95,12 @@ def fit_sources(sources: list[Source], diameter_m: float | None, rpm_term: bool,
     provenance = {"sources": [{"name": s.name, "kind": s.kind, "points": int(s.table.j.size)}
                               for s in sources]}
     motor = motor_of(sources, esc or EscAssumption(), log)
+    d = diameters.pop() if diameters else diameter_m
+    if d is None:
+        raise BenchctlError("the data give no propeller diameter: use --diameter-m")
     try:
-        return fit_propulsion(table, diameters.pop() if diameters else diameter_m,
-                              table.rpm if rpm_term else None, provenance, motor_fit=motor)
+        return fit_propulsion(table, d, table.rpm if rpm_term else None, provenance,
+                              motor_fit=motor)
     except ValueError as exc:
         raise BenchctlError(f"fit: {exc}") from None
 
@@ -178,7 +184,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"plot: {plot_model(model, sources, args.plot)}", file=log)
         return 0
     try:
-        esc = EscAssumption(*args.esc_pulse_range, args.esc_efficiency, args.esc_quiescent_a)
+        lo_us, hi_us = args.esc_pulse_range
+        esc = EscAssumption(lo_us, hi_us, args.esc_efficiency, args.esc_quiescent_a)
     except ValueError as exc:
         raise BenchctlError(f"--esc-*: {exc}") from None
     model = fit_sources(sources, args.diameter_m, not args.no_rpm_term, log, esc)

@@ -63,11 +63,13 @@ def plot_model(model, sources: list, path: str | Path) -> Path:
     static = model.static
     rpms = np.concatenate([s.table.rpm for s in sources])
     rpm_ref = model.ct_fit.rpm_ref
+    at: dict[str, np.ndarray | None]
     if static:
         x = np.linspace(np.nanmin(rpms), np.nanmax(rpms), 200)
         at = {"j": np.zeros_like(x), "rpm": x}
     else:
-        x = np.linspace(*model.j_range, 200)
+        j_lo, j_hi = model.j_range
+        x = np.linspace(j_lo, j_hi, 200)
         at = {"j": x, "rpm": None}
     markers = "os^vD"
     sc = None

@@ -57,8 +57,11 @@ def fit_coefficient(
         raise ValueError("weights must be > 0")
     use_rpm = rpm is not None and np.unique(arrs["rpm"]).size >= 2
     rr = arrs["rpm"].ravel()
-    rpm_ref = float(np.median(rr)) if use_rpm else None
-    r = (rr - rpm_ref) / RPM_SCALE if use_rpm else None
+    rpm_ref: float | None = None
+    r: np.ndarray | None = None
+    if use_rpm:
+        rpm_ref = float(np.median(rr))
+        r = (rr - rpm_ref) / RPM_SCALE
     per = 2 if use_rpm else 1
     n, w = jj.size, arrs["weights"].ravel()
     if degree is not None:

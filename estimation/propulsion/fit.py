@@ -12,7 +12,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from estimation.propulsion.curvefit import fit_coefficient
 from models.curvefit import Array, CurveFit
@@ -64,7 +64,7 @@ def fit_propulsion(
             raise ValueError("static data (J = 0): the rpm of each point is needed")
         degree = 0
 
-    def fit(values: Array, where: Array) -> CurveFit:
+    def fit(values: Array, where: NDArray[np.bool_]) -> CurveFit:
         c = fit_coefficient(table.j[where], values[where], degree,
                             None if r_all is None else r_all[where])
         return replace(c, j_range=(0.0, 0.0)) if static else c
