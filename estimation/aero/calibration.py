@@ -70,8 +70,8 @@ def estimate_scale(grid: pd.DataFrame, wind: Wind, slices: Sequence[slice], lags
         if ok.sum() < min_samples:
             continue
         mb = float(b[ok].mean())
-        r, se = mean_se(a[ok] / mb, lags)
-        ratios.append(r)
+        ratio, se = mean_se(a[ok] / mb, lags)
+        ratios.append(ratio)
         ses.append(se)
         series.append(a[ok] / mb)
     if not ratios:

@@ -284,5 +284,5 @@ def identify(log: pd.DataFrame, aircraft: AircraftData | Mapping[str, Any] | str
         wind={"source": wind.source, "given": wind.given, "mean_speed_m_s": wind.speed_m_s},
         sources={"airspeed": v_source, "density": rho_source,
                  "propulsion": "none" if model is None else
-                 str(model.provenance.get("source", "given"))},
+                 str((model.provenance or {}).get("source", "given"))},
         aircraft=ac, notes=tuple(notes), segmentation=seg)

@@ -101,7 +101,7 @@ class AeroOptions:
         w = self.wind
         if w is not None and not isinstance(w, pd.DataFrame):
             try:
-                vals = tuple(float(x) for x in w)  # type: ignore[union-attr]
+                vals = tuple(float(x) for x in w)
             except (TypeError, ValueError):
                 raise ValueError("wind: give (north, east[, down]) in m/s or a DataFrame with "
                                  "wind_n, wind_e") from None

@@ -172,8 +172,8 @@ def fit_lift(table: pd.DataFrame, samples: list[Samples] | None = None, lags: in
                    "coefficient")
     sel = table["lift_point"].fillna(False).astype(bool).to_numpy()
     t = table[sel]
-    smp = [s for s, k in zip(samples, sel, strict=True) if k] if samples is not None \
-        else [None] * len(t)
+    smp: list[Samples | None] = ([s for s, k in zip(samples, sel, strict=True) if k]
+                                 if samples is not None else [None] * len(t))
     p = _Points(_col(t, "alpha_rad"), _col(t, "cl"), _col(t, "cl_std"),
                 _col(t, "alpha_std_rad"), ["cl"] * len(t), smp, "alpha")
     return _line(names, desc, p, "lift", lags)
@@ -196,7 +196,8 @@ def fit_combined(table: pd.DataFrame, glide_method: str, samples: list[Samples] 
     if table.empty:
         return Fit(("cd0", "k"), desc, reason="no steady phase")
     parts = [_drag_points(table, c, samples) for c in (f"cd_{glide_method}", "cd_cruise")]
-    p = _Points(*(np.concatenate([getattr(q, f) for q in parts])
-                  for f in ("x", "y", "sigma", "sigma_x")),
-                parts[0].ycol + parts[1].ycol, parts[0].samples + parts[1].samples, "cl_sq")
+    x, y, sigma, sigma_x = (np.concatenate([getattr(q, f) for q in parts])
+                            for f in ("x", "y", "sigma", "sigma_x"))
+    p = _Points(x, y, sigma, sigma_x, parts[0].ycol + parts[1].ycol,
+                parts[0].samples + parts[1].samples, "cl_sq")
     return _line(("cd0", "k"), desc, p, "drag", lags)

@@ -190,8 +190,9 @@ def kinematic_model(data: PolarData) -> KinematicModel:
     fb = np.einsum("kij,kj->ki", cbn, acc)
     ok = np.all(np.isfinite(fb), axis=1)
     idx = np.flatnonzero(ok)
-    known = data.wind_ned is not None
-    vg = data.v_ned - (data.wind_ned if known else 0.0)
+    wind = data.wind_ned
+    known = wind is not None
+    vg = data.v_ned - (wind if wind is not None else 0.0)
     y = np.column_stack([fb[:, 0], fb[:, 2], data.aoa, data.airspeed,
                          np.zeros(len(data))])[idx]
     return KinematicModel(y=y, idx=idx, cbn=cbn[idx], vg_air=vg[idx], ax=data.ax[idx],

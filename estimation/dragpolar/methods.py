@@ -15,14 +15,17 @@ sensor-corrected data and y_hat from the identified model.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from estimation.dragpolar.data import PolarData
 from estimation.dragpolar.mba import eudf_mba, soem
 from estimation.dragpolar.nmba import ebm, effrls_nmba, eudf_nmba, select_structure
 from estimation.dragpolar.result import PolarResult
 
 METHODS = ("effrls-nmba", "eudf-nmba", "ebm", "eudf-mba", "soem")
-_TABLE = {"effrls-nmba": effrls_nmba, "effrls": effrls_nmba, "eudf-nmba": eudf_nmba,
-          "ebm": ebm, "eudf-mba": eudf_mba, "soem": soem}
+_TABLE: dict[str, Callable[..., PolarResult]] = {
+    "effrls-nmba": effrls_nmba, "effrls": effrls_nmba, "eudf-nmba": eudf_nmba,
+    "ebm": ebm, "eudf-mba": eudf_mba, "soem": soem}
 
 __all__ = ["METHODS", "estimate", "select_structure"]
 

@@ -42,7 +42,7 @@ class PolarResult:
     aero_std: dict[str, float] | None = None
     sensor_std: dict[str, float] | None = None
     bounds: dict[str, Any] | None = None
-    structure: dict[str, list[str]] | None = None
+    structure: dict[str, Any] | None = None  # Structure.to_dict(): term lists, VIFs
     steps: list[dict[str, Any]] | None = None  # EBM: the CD step table
     cl_steps: list[dict[str, Any]] | None = None  # EBM: the CL step table
     forgetting: dict[str, Any] | None = None  # EFFRLS: chosen lambda and its evidence

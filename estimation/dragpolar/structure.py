@@ -16,6 +16,7 @@ column. ``M_ref`` is the record's mean Mach.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,7 +68,7 @@ class Structure:
     def cd_names(self) -> tuple[str, ...]:
         return ("cd0", *(CD_NAMES[t] for t in self.cd_terms))
 
-    def to_dict(self) -> dict[str, object]:
+    def to_dict(self) -> dict[str, Any]:
         return {"cl": list(self.cl_terms), "cd": list(self.cd_terms),
                 "excluded_collinear": {k: v for k, v in self.excluded}}
 

@@ -180,7 +180,7 @@ def resample(log: pd.DataFrame, options: SegmentOptions) -> Signals:
         out["ground_speed_m_s"] = np.hypot(vn, ve)
         src["ground_speed_m_s"] = "hypot(vn, ve)"
 
-    alt_col = next((c for c in ("baro_alt_m", "alt_m") if _column(log, c) is not None), None)
+    alt_col = next((c for c in ("baro_alt_m", "alt_m") if _column(log, c) is not None), "")
     alt = grid(alt_col) if alt_col else None
     out["climb_rate_m_s"] = nan
     if vd is not None:
@@ -208,8 +208,8 @@ def resample(log: pd.DataFrame, options: SegmentOptions) -> Signals:
     elif gy is not None and gz is not None and "bank_rad" in src and pitch is not None:
         out["turn_rate_rad_s"] = (gy * np.sin(phi) + gz * np.cos(phi)) / np.cos(pitch)
         src["turn_rate_rad_s"] = "(gyro_y sin(roll) + gyro_z cos(roll)) / cos(pitch)"
-    elif "ground_speed_m_s" in src:
-        vn_raw, ve_raw = _column(log, "vn"), _column(log, "ve")
+    elif ((vn_raw := _column(log, "vn")) is not None
+          and (ve_raw := _column(log, "ve")) is not None):  # the ground speed's columns
         course = np.arctan2(ve_raw, vn_raw)
         course[~(np.hypot(vn_raw, ve_raw) > MIN_COURSE_SPEED_M_S)] = np.nan
         out["turn_rate_rad_s"] = _rate(_fill(_bin(t, _unwrap(course), t0, n, rate), max_gap),

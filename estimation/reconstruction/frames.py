@@ -11,7 +11,7 @@ body-axis rotation ``dtheta`` changes ``q`` by ``dq = Xi(q) dtheta / 2`` (Markle
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
@@ -68,7 +68,7 @@ def xi(q: Array) -> Array:
     return np.array([[-x, -y, -z], [w, -z, y], [z, w, -x], [-y, x, w]])
 
 
-def quat_covariance(q: Array, sigma_rad: Array, sigma_norm: float = 1e-6) -> Array:
+def quat_covariance(q: Array, sigma_rad: ArrayLike, sigma_norm: float = 1e-6) -> Array:
     """4x4 covariance of ``q`` for body-axis attitude 1-sigmas ``sigma_rad`` (3)::
 
         P_q = Xi diag(sigma^2) Xi^T / 4 + sigma_norm^2 q q^T

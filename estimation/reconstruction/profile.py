@@ -79,7 +79,7 @@ def pressure_profile(frame: pd.DataFrame, reference: pd.DataFrame | None = None,
         m = band == b
         a, pm, sm = float(alt[m].mean()), float(p[m].mean()), float(sig[m].mean())
         ref = diff = z = math.nan
-        if ref_alt is not None and ref_alt[0] <= a <= ref_alt[-1]:
+        if ref_alt is not None and ref_p is not None and ref_alt[0] <= a <= ref_alt[-1]:
             ref = float(np.interp(a, ref_alt, ref_p))
             diff = pm - ref
             z = diff / sm if sm > 0 else math.nan

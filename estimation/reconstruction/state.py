@@ -96,7 +96,7 @@ class StateLayout:
                              f"ports), got {self.cp_offsets!r}")
 
     def _blocks(self) -> list[tuple[str, tuple[str, ...]]]:
-        out = []
+        out: list[tuple[str, tuple[str, ...]]] = []
         if self.wind:
             out.append(("wind", ("wind_n", "wind_e", "wind_d")))
         if self.imu_bias:
