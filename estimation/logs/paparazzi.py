@@ -224,6 +224,34 @@ def is_paparazzi_header(names: Sequence[str]) -> bool:
     return any(n.lower() == "time" for n in names) and any(":" in n for n in names)
 
 
+def _choose(table_rules: tuple[Rule, ...], present: set[str]
+            ) -> tuple[list[Rule], dict[str, str]]:
+    """The first complete rule for each column, and why each other column has none."""
+    chosen: list[Rule] = []
+    missing: dict[str, str] = {}
+    for rule in table_rules:
+        if any(c in {c2 for r in chosen for c2 in r.columns} for c in rule.columns):
+            continue
+        if all(f in present for f in rule.fields):
+            chosen.append(rule)
+    done = {c for r in chosen for c in r.columns}
+    for rule in table_rules:
+        for c in rule.columns:
+            if c in done or c in missing:
+                continue
+            looked = [r for r in table_rules if c in r.columns]
+            partial = [r for r in looked if any(f in present for f in r.fields)]
+            if partial:
+                has = [f for f in partial[0].fields if f in present]
+                lacks = [f for f in partial[0].fields if f not in present]
+                missing[c] = (f"incomplete Paparazzi fields: {', '.join(lacks)} missing "
+                              f"(has {', '.join(has)})")
+            else:
+                wanted = ", ".join(r.fields[0] for r in looked)
+                missing[c] = f"no Paparazzi field for it (looked for {wanted})"
+    return chosen, missing
+
+
 def read_paparazzi(path: str | Path, data: bytes | None = None, *,
                    held: Sequence[str] = ("gps",), gps_alt_unit: str = "mm") -> pd.DataFrame:
     """Read a Paparazzi CSV export into a FlightLog.
@@ -263,30 +291,7 @@ def read_paparazzi(path: str | Path, data: bytes | None = None, *,
     if time_col is None:
         raise log_error(path, "line 1 (header): no Time column (a Paparazzi export starts "
                         "with Time, then MESSAGE:field columns)")
-    present = set(names)
-    chosen: list[Rule] = []
-    missing: dict[str, str] = {}
-    table_rules = rules(gps_alt_unit)
-    for rule in table_rules:
-        if any(c in {c2 for r in chosen for c2 in r.columns} for c in rule.columns):
-            continue
-        if all(f in present for f in rule.fields):
-            chosen.append(rule)
-    done = {c for r in chosen for c in r.columns}
-    for rule in table_rules:
-        for c in rule.columns:
-            if c in done or c in missing:
-                continue
-            looked = [r for r in table_rules if c in r.columns]
-            partial = [r for r in looked if any(f in present for f in r.fields)]
-            if partial:
-                has = [f for f in partial[0].fields if f in present]
-                lacks = [f for f in partial[0].fields if f not in present]
-                missing[c] = (f"incomplete Paparazzi fields: {', '.join(lacks)} missing "
-                              f"(has {', '.join(has)})")
-            else:
-                wanted = ", ".join(r.fields[0] for r in looked)
-                missing[c] = f"no Paparazzi field for it (looked for {wanted})"
+    chosen, missing = _choose(rules(gps_alt_unit), set(names))
     if not chosen:
         raise log_error(path, "no known Paparazzi message field in the header (looked for "
                         "IMU_GYRO, IMU_ACCEL, ATTITUDE, GPS, AIR_DATA, AOA, ENERGY, ...)")

@@ -204,34 +204,41 @@ class _Reader(StreamCollector):
         self.miss((col,), "no topic " + " or ".join(dict.fromkeys(o[0] for o in options)))
 
 
+def _gps_columns(d: Mapping[str, np.ndarray], topic: str
+                 ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """Position and velocity columns of one GPS topic's data, with their sources."""
+    out: dict[str, np.ndarray] = {}
+    src: dict[str, str] = {}
+    for c, names in (("lat_deg", ("latitude_deg", "lat")), ("lon_deg", ("longitude_deg",
+                                                                         "lon"))):
+        f = _first(d, *names)
+        if f is not None:
+            scaled = f[0] in ("lat", "lon")
+            out[c] = f[1] * 1e-7 if scaled else f[1]
+            src[c] = f"{topic}.{f[0]} ({'1e-7 deg' if scaled else 'deg'})"
+    f = _first(d, "altitude_msl_m", "alt")
+    if f is not None:
+        out["alt_m"] = f[1] * 1e-3 if f[0] == "alt" else f[1]
+        src["alt_m"] = f"{topic}.{f[0]} ({'mm' if f[0] == 'alt' else 'm'}, MSL)"
+    vel = [v for a in "ned" if (v := _first(d, f"vel_{a}_m_s")) is not None]
+    if len(vel) == 3:
+        for c, (name, values) in zip(("vn", "ve", "vd"), vel, strict=True):
+            out[c] = values.copy()
+            src[c] = f"{topic}.{name} (m/s)"
+        if "vel_ned_valid" in d:
+            bad = d["vel_ned_valid"] == 0
+            for c in ("vn", "ve", "vd"):
+                out[c][bad] = np.nan
+    return out, src
+
+
 def _gps(r: _Reader) -> None:
     cols = ("vn", "ve", "vd", "lat_deg", "lon_deg", "alt_m")
     for topic in ("vehicle_gps_position", "sensor_gps"):
         d = r.topic(topic, cols)
         if d is None:
             continue
-        out: dict[str, np.ndarray] = {}
-        src: dict[str, str] = {}
-        for c, names in (("lat_deg", ("latitude_deg", "lat")), ("lon_deg", ("longitude_deg",
-                                                                             "lon"))):
-            f = _first(d, *names)
-            if f is not None:
-                scaled = f[0] in ("lat", "lon")
-                out[c] = f[1] * 1e-7 if scaled else f[1]
-                src[c] = f"{topic}.{f[0]} ({'1e-7 deg' if scaled else 'deg'})"
-        f = _first(d, "altitude_msl_m", "alt")
-        if f is not None:
-            out["alt_m"] = f[1] * 1e-3 if f[0] == "alt" else f[1]
-            src["alt_m"] = f"{topic}.{f[0]} ({'mm' if f[0] == 'alt' else 'm'}, MSL)"
-        vel = [_first(d, f"vel_{a}_m_s") for a in "ned"]
-        if all(v is not None for v in vel):
-            for c, v in zip(("vn", "ve", "vd"), vel, strict=True):
-                out[c] = v[1].copy()  # type: ignore[index]
-                src[c] = f"{topic}.{v[0]} (m/s)"  # type: ignore[index]
-            if "vel_ned_valid" in d:
-                bad = d["vel_ned_valid"] == 0
-                for c in ("vn", "ve", "vd"):
-                    out[c][bad] = np.nan
+        out, src = _gps_columns(d, topic)
         if not out:
             r.miss(cols, f"topic {topic} has none of latitude_deg, lat, vel_n_m_s")
             continue
@@ -270,7 +277,7 @@ def _open_ulog(path: Path) -> tuple[Any, _TrackedFile, str]:
     from pyulog.core import ULogException
 
     try:
-        fh = open(path, "rb")  # noqa: SIM115 - closed by pyulog
+        fh = open(path, "rb")
     except FileNotFoundError:
         raise log_error(path, "no such file") from None
     except IsADirectoryError:
@@ -284,7 +291,7 @@ def _open_ulog(path: Path) -> tuple[Any, _TrackedFile, str]:
             ulog = ULog(tracked, message_name_filter_list=list(TOPICS))
     except ULogException as exc:
         raise log_error(path, f"not a readable ULog file: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - pyulog on a damaged file; one line for the user
+    except Exception as exc:
         raise log_error(path, f"pyulog cannot parse it ({type(exc).__name__}: {exc})") from None
     finally:
         fh.close()

@@ -25,6 +25,8 @@ are dropped.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
@@ -83,7 +85,7 @@ class Gates:
     def slope(self, x: Array) -> Array:
         """Least-squares slope ``dx/dt`` over the window: ``cov(t, x) / var(t)``."""
         t = np.arange(x.size) * self.s.dt_s
-        t = np.where(np.isfinite(x), t - t[x.size // 2], np.nan)
+        t = np.asarray(np.where(np.isfinite(x), t - t[x.size // 2], np.nan), dtype=np.float64)
         mt, mx = self.mean(t), self.mean(x)
         return (self.mean(t * x) - mt * mx) / (self.mean(t * t) - mt * mt)
 
@@ -109,66 +111,66 @@ def airborne_mask(signals: Signals, options: SegmentOptions) -> tuple[Mask, floa
     return mask, ground
 
 
-def labels(signals: Signals, airborne: Mask, options: SegmentOptions
-           ) -> tuple[NDArray[np.int8], dict[str, str], list[str]]:
-    """Per-sample label codes (see ``CODE_NAMES``), the kinds that cannot be
-    detected with the reason, and notes on degraded gates."""
-    g, o = signals.grid, options
-    gates = Gates(signals, options)
-    unavailable: dict[str, str] = {}
-    notes: list[str] = []
-    cols = list(signals.columns) or ["no finite column"]
-
+def _speed(signals: Signals, notes: list[str]) -> tuple[Array | None, bool]:
+    """The speed the steadiness gates judge and whether it is an airspeed."""
+    g = signals.grid
     if signals.has("airspeed_m_s"):
-        speed, real_airspeed = g["airspeed_m_s"].to_numpy(), True
-    elif signals.has("ground_speed_m_s"):
-        speed, real_airspeed = g["ground_speed_m_s"].to_numpy(), False
+        return g["airspeed_m_s"].to_numpy(), True
+    if signals.has("ground_speed_m_s"):
         notes.append("speed steadiness: no airspeed_m_s, used the GPS ground speed (wind not "
                      "removed; no airspeed gate)")
-    else:
-        speed, real_airspeed = None, False
-    turn_rate = gates.mean(g["turn_rate_rad_s"].to_numpy())
-    with np.errstate(invalid="ignore"):
-        steady = np.zeros(len(g), dtype=bool)
-        if speed is not None:
-            v_mean = gates.mean(speed)
-            steady = ((gates.std(speed) <= o.airspeed_std_max_m_s)
-                      & (np.abs(gates.slope(speed)) <= o.airspeed_rate_max_m_s2))
-            if real_airspeed:
-                steady &= (v_mean >= o.airspeed_min_m_s) & (v_mean <= o.airspeed_max_m_s)
-        level = np.ones(len(g), dtype=bool)
-        if signals.has("bank_rad"):
-            level &= np.abs(g["bank_rad"].to_numpy()) <= o.bank_limit_rad
-        if signals.has("turn_rate_rad_s"):
-            level &= np.abs(turn_rate) < o.turn_rate_min_rad_s
-        if not signals.has("bank_rad") and not signals.has("turn_rate_rad_s"):
-            level[:] = False
-        elif not signals.has("bank_rad"):
-            notes.append("wings level: no roll, judged from the turn rate alone")
+        return g["ground_speed_m_s"].to_numpy(), False
+    return None, False
 
-        if signals.has("throttle"):
-            power, idle_at, power_std = g["throttle"].to_numpy(), o.idle_throttle, \
-                o.throttle_std_max
-        elif signals.has("current_a"):
-            power, idle_at, power_std = g["current_a"].to_numpy(), o.idle_current_a, \
-                o.current_std_max_a
-            notes.append("motor state: no throttle, used current_a "
-                         f"(idle at <= {o.idle_current_a:g} A)")
-        else:
-            power = None
-        climb = gates.mean(g["climb_rate_m_s"].to_numpy())
-        glide = airborne & level & steady
-        cruise = airborne & level & steady & (np.abs(climb) <= o.cruise_climb_rate_max_m_s)
-        if power is not None:
-            glide &= power <= idle_at
-            cruise &= (power > idle_at) & (gates.std(power) <= power_std)
-        right = airborne & (turn_rate >= o.turn_rate_min_rad_s)
-        left = airborne & (turn_rate <= -o.turn_rate_min_rad_s)
-        turn = right | left
 
-    if speed is None:  # segment() refuses such a log; kept for direct callers
+def _steady(gates: Gates, speed: Array | None, real_airspeed: bool, n: int,
+            o: SegmentOptions) -> Mask:
+    """Steady speed: small spread and slope over the window, an airspeed within range."""
+    steady = np.zeros(n, dtype=bool)
+    if speed is not None:
+        v_mean = gates.mean(speed)
+        steady = ((gates.std(speed) <= o.airspeed_std_max_m_s)
+                  & (np.abs(gates.slope(speed)) <= o.airspeed_rate_max_m_s2))
+        if real_airspeed:
+            steady &= (v_mean >= o.airspeed_min_m_s) & (v_mean <= o.airspeed_max_m_s)
+    return steady
+
+
+def _level(signals: Signals, turn_rate: Array, o: SegmentOptions, notes: list[str]) -> Mask:
+    """Wings level: small bank and no turn rate (nowhere when neither is known)."""
+    g = signals.grid
+    level = np.ones(len(g), dtype=bool)
+    if signals.has("bank_rad"):
+        level &= np.abs(g["bank_rad"].to_numpy()) <= o.bank_limit_rad
+    if signals.has("turn_rate_rad_s"):
+        level &= np.abs(turn_rate) < o.turn_rate_min_rad_s
+    if not signals.has("bank_rad") and not signals.has("turn_rate_rad_s"):
+        level[:] = False
+    elif not signals.has("bank_rad"):
+        notes.append("wings level: no roll, judged from the turn rate alone")
+    return level
+
+
+def _power(signals: Signals, o: SegmentOptions, notes: list[str]
+           ) -> tuple[Array | None, float, float]:
+    """The motor signal (throttle, else current), its idle level and steadiness bound."""
+    g = signals.grid
+    if signals.has("throttle"):
+        return g["throttle"].to_numpy(), o.idle_throttle, o.throttle_std_max
+    if signals.has("current_a"):
+        notes.append("motor state: no throttle, used current_a "
+                     f"(idle at <= {o.idle_current_a:g} A)")
+        return g["current_a"].to_numpy(), o.idle_current_a, o.current_std_max_a
+    return None, math.nan, math.nan
+
+
+def _unavailable(signals: Signals, no_speed: bool, no_power: bool,
+                 notes: list[str]) -> dict[str, str]:
+    """The kinds that cannot be detected, with the reason."""
+    unavailable: dict[str, str] = {}
+    if no_speed:  # segment() refuses such a log; kept for direct callers
         unavailable["glide"] = unavailable["cruise"] = "needs airspeed_m_s (or vn and ve)"
-    if power is None:
+    if no_power:
         unavailable["glide"] = "needs throttle or current_a to tell that the motor is idle"
         notes.append("cruise: no throttle or current_a, throttle steadiness not checked")
     if not signals.has("bank_rad") and not signals.has("turn_rate_rad_s"):
@@ -179,6 +181,35 @@ def labels(signals: Signals, airborne: Mask, options: SegmentOptions
         unavailable.setdefault("cruise", "needs vd, baro_alt_m or alt_m for the climb rate")
     if not signals.has("turn_rate_rad_s"):
         unavailable["turn"] = "needs yaw, gyro_y/gyro_z/roll/pitch, or vn/ve for the turn rate"
+    return unavailable
+
+
+def labels(signals: Signals, airborne: Mask, options: SegmentOptions
+           ) -> tuple[NDArray[np.int8], dict[str, str], list[str]]:
+    """Per-sample label codes (see ``CODE_NAMES``), the kinds that cannot be
+    detected with the reason, and notes on degraded gates."""
+    g, o = signals.grid, options
+    gates = Gates(signals, options)
+    notes: list[str] = []
+    cols = list(signals.columns) or ["no finite column"]
+
+    speed, real_airspeed = _speed(signals, notes)
+    turn_rate = gates.mean(g["turn_rate_rad_s"].to_numpy())
+    with np.errstate(invalid="ignore"):
+        steady = _steady(gates, speed, real_airspeed, len(g), o)
+        level = _level(signals, turn_rate, o, notes)
+        power, idle_at, power_std = _power(signals, o, notes)
+        climb = gates.mean(g["climb_rate_m_s"].to_numpy())
+        glide = airborne & level & steady
+        cruise = airborne & level & steady & (np.abs(climb) <= o.cruise_climb_rate_max_m_s)
+        if power is not None:
+            glide &= power <= idle_at
+            cruise &= (power > idle_at) & (gates.std(power) <= power_std)
+        right = airborne & (turn_rate >= o.turn_rate_min_rad_s)
+        left = airborne & (turn_rate <= -o.turn_rate_min_rad_s)
+        turn = right | left
+
+    unavailable = _unavailable(signals, speed is None, power is None, notes)
     for kind, reason in unavailable.items():
         notes.append(f"{kind}: not detected: {reason} (the log has: {', '.join(cols)})")
 
