@@ -255,25 +255,10 @@ def identify(log: pd.DataFrame, aircraft: AircraftData | Mapping[str, Any] | str
     table, samples, v_source = chain.table(scale.value)
     glide_method = _glide_method(opts.glide_method, table)
     fits = _fits(table, samples, glide_method, lags)
-    shifts: list[dict[str, np.ndarray]] = []
-    if scale.value is not None and scale.std > 0:
-        h = 1e-3 * scale.value
-        up = _fits(*chain.table(scale.value + h)[:2], glide_method, lags)
-        dn = _fits(*chain.table(scale.value - h)[:2], glide_method, lags)
-        shifts.append(_shifts(dn, up, scale.std / (2.0 * h)))
-    if not table.empty and table["thrust_n"].notna().any():
-        moved = _fits(*chain.table(scale.value, thrust_shift=1.0)[:2], glide_method, lags)
-        shifts.append(_shifts(fits, moved, 1.0))
+    shifts = _common_shifts(chain, table, fits, scale, glide_method, lags)
     fits = _add_common(fits, shifts)
     lift, drag = fits["lift"], fits["combined"]
-    used = table[table["cl"].notna()] if not table.empty else table
-    rho_mean = opts.rho_kg_m3 or (float(used["rho_kg_m3"].mean()) if not used.empty
-                                  else math.nan)
-    perf = None
-    if drag.available and math.isfinite(rho_mean):
-        lo, hi = drag.line.x_range  # type: ignore[union-attr]
-        perf = performance(*drag.params, np.asarray(drag.cov), ac.mass_kg, ac.wing_area_m2,
-                           rho_mean, (math.sqrt(max(lo, 0.0)), math.sqrt(max(hi, 0.0))))
+    perf = _performance(drag, table, opts.rho_kg_m3, ac)
     notes = list(seg.notes) + _notes(seg.unavailable, table, wind, model, fits, glide_method,
                                      scale)
     return AeroResult(
@@ -286,3 +271,32 @@ def identify(log: pd.DataFrame, aircraft: AircraftData | Mapping[str, Any] | str
                  "propulsion": "none" if model is None else
                  str((model.provenance or {}).get("source", "given"))},
         aircraft=ac, notes=tuple(notes), segmentation=seg)
+
+
+def _common_shifts(chain: _Chain, table: pd.DataFrame, fits: dict[str, Fit], scale: AirspeedScale,
+                   glide_method: str, lags: int) -> list[dict[str, np.ndarray]]:
+    """The parameter shifts of the errors common to every point: the airspeed scale's
+    1-sigma (central difference, step 1e-3 of the scale) and a 1 N thrust offset."""
+    shifts: list[dict[str, np.ndarray]] = []
+    if scale.value is not None and scale.std > 0:
+        h = 1e-3 * scale.value
+        up = _fits(*chain.table(scale.value + h)[:2], glide_method, lags)
+        dn = _fits(*chain.table(scale.value - h)[:2], glide_method, lags)
+        shifts.append(_shifts(dn, up, scale.std / (2.0 * h)))
+    if not table.empty and table["thrust_n"].notna().any():
+        moved = _fits(*chain.table(scale.value, thrust_shift=1.0)[:2], glide_method, lags)
+        shifts.append(_shifts(fits, moved, 1.0))
+    return shifts
+
+
+def _performance(drag: Fit, table: pd.DataFrame, rho_given: float | None,
+                 ac: AircraftData) -> Any:
+    """Glide performance of the identified polar at the mean density of the points used
+    (or the given density); None without a drag polar."""
+    used = table[table["cl"].notna()] if not table.empty else table
+    rho_mean = rho_given or (float(used["rho_kg_m3"].mean()) if not used.empty else math.nan)
+    if not (drag.available and math.isfinite(rho_mean)):
+        return None
+    lo, hi = drag.line.x_range  # type: ignore[union-attr]
+    return performance(*drag.params, np.asarray(drag.cov), ac.mass_kg, ac.wing_area_m2,
+                       rho_mean, (math.sqrt(max(lo, 0.0)), math.sqrt(max(hi, 0.0))))
