@@ -139,6 +139,29 @@ def _rate(x: Array, rate: float, span_bins: int = 1) -> Array:
     return out
 
 
+class _Grid:
+    """A log's columns binned onto the uniform time base (holes up to ``max_gap`` filled)."""
+
+    def __init__(self, log: pd.DataFrame, options: SegmentOptions) -> None:
+        self.log = log
+        self.t = np.asarray(log.index, dtype=np.float64)
+        self.rate = float(options.rate_hz)
+        self.t0 = float(self.t[0])
+        self.n = int(np.floor((self.t[-1] - self.t0) * self.rate)) + 1
+        self.max_gap = max(1, int(round(options.max_gap_s * self.rate)))
+        self.time = self.t0 + (np.arange(self.n) + 0.5) / self.rate
+        self.nan = np.full(self.n, np.nan)
+
+    def binned(self, x: Array, hold: bool = False) -> Array:
+        return _fill(_bin(self.t, x, self.t0, self.n, self.rate), self.max_gap, hold)
+
+    def get(self, name: str, hold: bool = False, wrap: bool = False) -> Array | None:
+        x = _column(self.log, name)
+        if x is None:
+            return None
+        return self.binned(_unwrap(x) if wrap else x, hold)
+
+
 def resample(log: pd.DataFrame, options: SegmentOptions) -> Signals:
     """The segmentation's signals of ``log`` on a uniform ``options.rate_hz`` time base.
 
@@ -149,85 +172,75 @@ def resample(log: pd.DataFrame, options: SegmentOptions) -> Signals:
     options : SegmentOptions
         ``rate_hz``, ``max_gap_s`` and ``aoa_offset_rad`` are used here.
     """
-    log = check_log(log)
-    t = np.asarray(log.index, dtype=np.float64)
-    rate = float(options.rate_hz)
-    t0 = float(t[0])
-    n = int(np.floor((t[-1] - t0) * rate)) + 1
-    max_gap = max(1, int(round(options.max_gap_s * rate)))
-    time = t0 + (np.arange(n) + 0.5) / rate
+    g = _Grid(check_log(log), options)
     src: dict[str, str] = {}
     notes: list[str] = []
-
-    def grid(name: str, hold: bool = False, wrap: bool = False) -> Array | None:
-        x = _column(log, name)
-        if x is None:
-            return None
-        return _fill(_bin(t, _unwrap(x) if wrap else x, t0, n, rate), max_gap, hold)
-
-    nan = np.full(n, np.nan)
     out: dict[str, Array] = {}
     for name, key in (("airspeed_m_s", "airspeed_m_s"), ("bank_rad", "roll"),
                       ("throttle", "throttle"), ("current_a", "current_a")):
-        x = grid(key, hold=key == "throttle")
-        out[name] = nan if x is None else x
+        x = g.get(key, hold=key == "throttle")
+        out[name] = g.nan if x is None else x
         if x is not None:
             src[name] = key
-
-    vn, ve, vd = grid("vn"), grid("ve"), grid("vd")
-    out["ground_speed_m_s"] = nan
+    vn, ve = g.get("vn"), g.get("ve")
+    out["ground_speed_m_s"] = g.nan
     if vn is not None and ve is not None:
         out["ground_speed_m_s"] = np.hypot(vn, ve)
         src["ground_speed_m_s"] = "hypot(vn, ve)"
+    _vertical(g, out, src, notes)
+    _turn_rate(g, out, src, notes)
+    aoa = g.get("aoa")
+    out["alpha_rad"] = g.nan if aoa is None else aoa - options.aoa_offset_rad
+    if aoa is not None:
+        src["alpha_rad"] = f"aoa - {options.aoa_offset_rad:g}"
+    lat, lon = g.get("lat_deg"), g.get("lon_deg")
+    out["east_m"], out["north_m"] = g.nan, g.nan
+    if lat is not None and lon is not None:
+        out["east_m"], out["north_m"] = east_north_m(lat, lon)
+        src["position"] = "lat_deg, lon_deg"
+    frame = pd.DataFrame(out, index=pd.Index(g.time, name="time_s"))
+    present = tuple(str(c) for c in g.log.columns if _column(g.log, str(c)) is not None)
+    return Signals(frame, 1.0 / g.rate, src, tuple(notes), present)
 
-    alt_col = next((c for c in ("baro_alt_m", "alt_m") if _column(log, c) is not None), "")
-    alt = grid(alt_col) if alt_col else None
-    out["climb_rate_m_s"] = nan
+
+def _vertical(g: _Grid, out: dict[str, Array], src: dict[str, str], notes: list[str]) -> None:
+    """Climb rate (-vd, else d(altitude)/dt) and altitude (baro, GPS, else integral(-vd))."""
+    vd = g.get("vd")
+    alt_col = next((c for c in ("baro_alt_m", "alt_m") if _column(g.log, c) is not None), "")
+    alt = g.get(alt_col) if alt_col else None
+    out["climb_rate_m_s"] = g.nan
     if vd is not None:
         out["climb_rate_m_s"] = -vd
         src["climb_rate_m_s"] = "-vd"
     elif alt is not None:
-        out["climb_rate_m_s"] = _rate(alt, rate, int(round(rate / 2)))
+        out["climb_rate_m_s"] = _rate(alt, g.rate, int(round(g.rate / 2)))
         src["climb_rate_m_s"] = f"d({alt_col})/dt"
-    out["altitude_m"] = nan
+    out["altitude_m"] = g.nan
     if alt is not None:
         out["altitude_m"] = alt
         src["altitude_m"] = alt_col
     elif vd is not None:
-        out["altitude_m"] = np.cumsum(np.nan_to_num(-vd)) / rate
+        out["altitude_m"] = np.cumsum(np.nan_to_num(-vd)) / g.rate
         src["altitude_m"] = "integral(-vd) dt"
         notes.append("altitude: no baro_alt_m or alt_m, integrated -vd from the first sample "
                      "(relative altitude; holes count as level flight)")
 
-    out["turn_rate_rad_s"] = nan
-    yaw, gy, gz, pitch = grid("yaw", wrap=True), grid("gyro_y"), grid("gyro_z"), grid("pitch")
+
+def _turn_rate(g: _Grid, out: dict[str, Array], src: dict[str, str], notes: list[str]) -> None:
+    """Turn rate: d(yaw)/dt, else from the gyros and attitude, else from the GPS course."""
+    out["turn_rate_rad_s"] = g.nan
+    yaw, gy, gz, pitch = g.get("yaw", wrap=True), g.get("gyro_y"), g.get("gyro_z"), g.get("pitch")
     phi = out["bank_rad"]
     if yaw is not None:
-        out["turn_rate_rad_s"] = _rate(yaw, rate)
+        out["turn_rate_rad_s"] = _rate(yaw, g.rate)
         src["turn_rate_rad_s"] = "d(yaw)/dt"
     elif gy is not None and gz is not None and "bank_rad" in src and pitch is not None:
         out["turn_rate_rad_s"] = (gy * np.sin(phi) + gz * np.cos(phi)) / np.cos(pitch)
         src["turn_rate_rad_s"] = "(gyro_y sin(roll) + gyro_z cos(roll)) / cos(pitch)"
-    elif ((vn_raw := _column(log, "vn")) is not None
-          and (ve_raw := _column(log, "ve")) is not None):  # the ground speed's columns
+    elif ((vn_raw := _column(g.log, "vn")) is not None
+          and (ve_raw := _column(g.log, "ve")) is not None):  # the ground speed's columns
         course = np.arctan2(ve_raw, vn_raw)
         course[~(np.hypot(vn_raw, ve_raw) > MIN_COURSE_SPEED_M_S)] = np.nan
-        out["turn_rate_rad_s"] = _rate(_fill(_bin(t, _unwrap(course), t0, n, rate), max_gap),
-                                       rate)
+        out["turn_rate_rad_s"] = _rate(g.binned(_unwrap(course)), g.rate)
         src["turn_rate_rad_s"] = "d(atan2(ve, vn))/dt"
         notes.append("turn rate: no yaw or gyro, from the GPS course (includes wind drift)")
-
-    aoa = grid("aoa")
-    out["alpha_rad"] = nan if aoa is None else aoa - options.aoa_offset_rad
-    if aoa is not None:
-        src["alpha_rad"] = f"aoa - {options.aoa_offset_rad:g}"
-
-    lat, lon = grid("lat_deg"), grid("lon_deg")
-    out["east_m"], out["north_m"] = nan, nan
-    if lat is not None and lon is not None:
-        out["east_m"], out["north_m"] = east_north_m(lat, lon)
-        src["position"] = "lat_deg, lon_deg"
-
-    frame = pd.DataFrame(out, index=pd.Index(time, name="time_s"))
-    present = tuple(str(c) for c in log.columns if _column(log, str(c)) is not None)
-    return Signals(frame, 1.0 / rate, src, tuple(notes), present)
