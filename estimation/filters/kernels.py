@@ -5,10 +5,12 @@ names of the compiled kernels, by job in their own modules.
   Householder LQ, rank-1 Cholesky updates and downdates, Cholesky, repair, the gain's
   triangular solves).
 - :mod:`~estimation.filters.kernels_filter`: the filter step -- sigma points, prediction,
-  measurement update -- with the named tuples :class:`Unscented` and :class:`Workspace`.
+  measurement update -- with the named tuple :class:`Unscented`.
 - :mod:`~estimation.filters.kernels_gate`: the update's innovation gates, with
   :class:`Gates` and :class:`GateState`.
 - :mod:`~estimation.filters.kernels_smoother`: the RTS smoother's backward step.
+- :mod:`~estimation.filters.kernels_workspace`: the steps' scratch space,
+  :class:`Workspace` from :func:`workspace`.
 
 The same algorithm as :mod:`estimation.filters.srukf` and :mod:`estimation.filters.urts`
 (their docstrings have the equations and sources), written as loops over small arrays with
@@ -34,14 +36,12 @@ from __future__ import annotations
 
 from estimation.filters.kernels_filter import (
     Unscented,
-    Workspace,
     mean_nb,
     predict_dev_nb,
     predict_nb,
     sigma_nb,
     sqrt_w0_nb,
     update_nb,
-    workspace,
 )
 from estimation.filters.kernels_gate import Gates, GateState, gate_nb
 from estimation.filters.kernels_linalg import (
@@ -59,6 +59,7 @@ from estimation.filters.kernels_linalg import (
     tria_nb,
 )
 from estimation.filters.kernels_smoother import smooth_nb
+from estimation.filters.kernels_workspace import Workspace, workspace
 
 __all__ = ["EIG_FLOOR", "FASTMATH", "HAVE_NUMBA", "GateState", "Gates", "Unscented",
            "Workspace", "axpy_rows", "chol_nb", "cholupdate_nb", "downdate_nb", "gate_nb",

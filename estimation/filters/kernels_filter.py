@@ -20,9 +20,10 @@ The model's process and measurement functions run between these steps in the mod
 compiled loop (:mod:`estimation.wind.kernel`). Parameters travel in named tuples:
 :class:`Unscented` (weights, gamma, mean-state option), :class:`Gates` (gate configuration),
 :class:`GateState` (the gates' running state and record) and :class:`Workspace` (scratch
-space from :func:`workspace`). Tuples of scalars cost nothing in numba; a tuple holding
-arrays costs a reference count per array each time it is bound, so the arrays of the scratch
-space are stacked (``mats``, ``vecs``) and the tuples are passed to inlined functions only.
+space from :func:`~estimation.filters.kernels_workspace.workspace`). Tuples of scalars
+cost nothing in numba; a tuple holding arrays costs a reference count per array each time
+it is bound, so the arrays of the scratch space are stacked (``mats``, ``vecs``) and the
+tuples are passed to inlined functions only.
 """
 
 from __future__ import annotations
@@ -46,16 +47,33 @@ from estimation.filters.kernels_linalg import (
     tria_inplace_nb,
     tria_nb,
 )
-
-# indices of the workspace matrices and vectors
-M_A, M_W, M_SP, M_E, M_GT, M_RSUB, M_LR, M_SZ, M_DZ, M_KT, M_UM, M_S0, M_ROWS, M_PG, M_LG, \
-    M_DX, M_DY, M_VT, M_Z = range(19)
-N_MATS = 19
-V_ZM, V_RSC, V_KEEP, V_YV, V_DEV, V_V, V_XM = range(7)
-N_VECS = 7
+from estimation.filters.kernels_workspace import (
+    M_A,
+    M_DX,
+    M_DY,
+    M_DZ,
+    M_E,
+    M_KT,
+    M_LR,
+    M_RSUB,
+    M_S0,
+    M_SZ,
+    M_UM,
+    M_VT,
+    M_W,
+    V_DEV,
+    V_KEEP,
+    V_RSC,
+    V_V,
+    V_ZM,
+    Workspace,
+    workspace,
+)
 
 __all__ = ["GateState", "Gates", "Unscented", "Workspace", "mean_nb", "predict_dev_nb",
            "predict_nb", "sigma_nb", "sqrt_w0_nb", "update_nb", "workspace"]
+"""(``Gates``, ``GateState``, ``Workspace`` and ``workspace`` re-exported from
+:mod:`~estimation.filters.kernels_gate` and :mod:`~estimation.filters.kernels_workspace`.)"""
 
 
 class Unscented(NamedTuple):
@@ -69,34 +87,6 @@ class Unscented(NamedTuple):
     """The sigma-point spread ``sqrt(n + lambda)``."""
     mean_state: bool
     """Predict the mean from the mean state (``Y_0``, ``Z_0``) rather than the weighted mean."""
-
-
-class Workspace(NamedTuple):
-    """Scratch space of the steps (:func:`workspace`)."""
-
-    mats: NDArray[np.float64]
-    """(N_MATS, rows, cols): the matrices ``mats[M_*]``, each in its leading block."""
-    vecs: NDArray[np.float64]
-    """(N_VECS, side): the vectors ``vecs[V_*]``."""
-    comps: NDArray[np.int64]
-    """(nz,): the indices of the measurement components an update uses."""
-
-
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def workspace(n: int, nz: int, q: int) -> Workspace:
-    """The scratch space of the steps for n states, nz measurements and q process-noise
-    columns.
-
-    One stacked array of matrices and one of vectors rather than a tuple of arrays: numba
-    counts references to every array member of a tuple each time it is bound, and those
-    atomic operations cost a fifth of a step. The compound matrices have room for the zero
-    padding of :func:`~estimation.filters.kernels_linalg.tria_inplace_nb`; deviations from a
-    mean are stored a row per state (or measurement), a column per sigma point."""
-    rows = max(n, nz, 2)
-    cols = (max(3 * n + q, 2 * n + nz) + 15) & -16  # the widest compound matrix, padded
-    side = max(n, nz)
-    return Workspace(np.zeros((N_MATS, rows, cols)), np.zeros((N_VECS, side)),
-                     np.empty(max(nz, 1), dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -355,8 +345,7 @@ def update_nb(t, k, x, s, xs, zs, z, r, ut, gates, state, ws):
         keep[jj] = 1.0
     sz = ws.mats[M_SZ]
     repairs = int(_innovation_sqrt(dz, m, comps, p, r, rsc, ut, sz, ws))
-    keep_any, changed = gate_nb(t, k, z, zm, comps, p, sz, keep, rsc, gates, state,
-                                ws.vecs[V_YV], ws.mats[M_ROWS], ws.mats[M_PG], ws.mats[M_LG])
+    keep_any, changed = gate_nb(t, k, z, zm, p, sz, gates, state, ws)
     if not keep_any:
         return repairs
     if changed:

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimation.filters.kernels_linalg import FASTMATH, chol_nb, njit
+from estimation.filters.kernels_workspace import M_LG, M_PG, M_ROWS, V_KEEP, V_RSC, V_YV
 
 __all__ = ["GateState", "Gates", "gate_nb"]
 
@@ -108,12 +109,15 @@ def _decide(t, g, val, d, gates, state):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
-def gate_nb(t, k, z, zm, comps, p, sz, keep, rsc, gates, state, yv, rows, pg, lg):
+def gate_nb(t, k, z, zm, p, sz, gates, state, ws):
     """The gates of step ``k`` (time ``t``) on each group's marginal innovation covariance
-    from ``sz[:p, :p]``, the innovation square root of the components ``comps[:p]``: writes
-    ``state.nis[k]``, ``state.counts``, ``state.since``, and per component ``keep`` (1 or 0)
-    and ``rsc`` (the noise scale); ``yv``, ``rows``, ``pg``, ``lg`` are work. Returns
-    ``(keep_any, changed)``: some group is used, some group is inflated or rejected."""
+    from ``sz[:p, :p]``, the innovation square root of the components ``ws.comps[:p]``
+    (innovations ``z[k] - zm``): writes ``state.nis[k]``, ``state.counts``, ``state.since``,
+    and per component ``ws.vecs[V_KEEP]`` (1 or 0) and ``ws.vecs[V_RSC]`` (the noise scale).
+    Returns ``(keep_any, changed)``: some group is used, some group is inflated or
+    rejected."""
+    comps, keep, rsc = ws.comps, ws.vecs[V_KEEP], ws.vecs[V_RSC]
+    yv, rows, pg, lg = ws.vecs[V_YV], ws.mats[M_ROWS], ws.mats[M_PG], ws.mats[M_LG]
     keep_any = False
     changed = False
     for g in range(state.since.shape[0]):

@@ -19,19 +19,9 @@ from __future__ import annotations
 
 import math
 
-from estimation.filters.kernels_filter import (
-    M_A,
-    M_DX,
-    M_DY,
-    M_GT,
-    M_SP,
-    M_Z,
-    V_DEV,
-    V_XM,
-    predict_dev_nb,
-    sqrt_w0_nb,
-)
+from estimation.filters.kernels_filter import predict_dev_nb, sqrt_w0_nb
 from estimation.filters.kernels_linalg import FASTMATH, njit, solve_llt_rows
+from estimation.filters.kernels_workspace import M_A, M_DX, M_DY, M_GT, M_SP, M_Z, V_DEV, V_XM
 
 __all__ = ["smooth_nb"]
 
