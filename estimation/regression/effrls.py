@@ -101,7 +101,7 @@ def effrls(
 
 
 def ffrls(
-    y: ArrayLike, X: ArrayLike, forgetting_factor: float = 0.999, p0: float = 1e4  # noqa: N803
+    y: ArrayLike, X: ArrayLike, forgetting_factor: float = 0.999, p0: float = 1e4
 ) -> EFFRLSResult:
     """Linear forgetting-factor RLS ``y_k = x_k^T theta + v_k`` (the special case of EFFRLS).
 
@@ -158,7 +158,7 @@ class ForgettingChoice:
         return d
 
 
-def _as_rows(X: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:  # noqa: N803
+def _as_rows(X: ArrayLike, y: ArrayLike) -> tuple[Array, Array]:
     xm = np.asarray(X, dtype=float)
     yv = np.asarray(y, dtype=float)
     if xm.ndim == 2:
@@ -183,7 +183,7 @@ def _block_noise_std(xm: Array, yv: Array, block: int) -> float:
     n, m, p = xm.shape
     s2, dof = [], []
     for a in range(0, n - block + 1, block):
-        A = xm[a:a + block].reshape(-1, p)  # noqa: N806
+        A = xm[a:a + block].reshape(-1, p)
         b = yv[a:a + block].ravel()
         theta, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
         nu = b.size - rank
@@ -231,7 +231,7 @@ def _window_stats(g: Array, lam: float, first: int, sigma: float, rms_y: float,
 
 
 def choose_forgetting_factor(
-    X: ArrayLike,  # noqa: N803
+    X: ArrayLike,
     y: ArrayLike,
     *,
     dt: float | None = None,
@@ -315,20 +315,7 @@ def choose_forgetting_factor(
         raise ValueError(f"X: {n} complete samples, need >= {2 * p + 2} for {p} parameters")
     if not (target > 0 and max_condition > 1 and settle >= 0):
         raise ValueError("target must be > 0, max_condition > 1 and settle >= 0")
-    a = xm.reshape(-1, p)
-    norms = np.linalg.norm(a, axis=0)
-    if np.any(norms == 0):
-        j = int(np.flatnonzero(norms == 0)[0])
-        raise ValueError(f"X: column {j} is zero: column rank < {p}, the parameters are not "
-                         "identifiable from these data (no forgetting factor helps)")
-    _, sv, vt = np.linalg.svd(a / norms, full_matrices=False)
-    rank = int(np.sum(sv > sv[0] * max(a.shape) * np.finfo(float).eps))
-    if rank < p:
-        j = int(np.argmax(np.abs(vt[-1])))
-        raise ValueError(f"X: column rank {rank} < {p} parameters (column {j} is a "
-                         "combination of the others): not identifiable from these data, no "
-                         "forgetting factor helps")
-    cond = float(sv[0] / sv[-1])
+    rank, cond = _full_rank(xm.reshape(-1, p))
     if noise_std is None:
         noise_std = _block_noise_std(xm, yv, int(block or max(4 * p, n // 20)))
     elif not noise_std > 0:
@@ -345,19 +332,56 @@ def choose_forgetting_factor(
 
     grid = [*(2.0 * p * 2.0**i for i in range(64) if 2.0 * p * 2.0**i <= 10.0 * n),
             float("inf")]
-    prev_fail, why = None, "minimum"
-    for mem in grid:
-        ok, bad, kap, nu = check(mem)
-        if ok:
-            break
-        prev_fail, why = mem, bad
-    if not ok:
+    found = _shortest_memory(check, grid)
+    if found is None:
+        _, _, kap, nu = check(float("inf"))
         msg = (f"no memory meets the criteria (on the whole record: window condition "
                f"{kap:.3g} vs {max_condition:.3g}, estimate noise {nu:.3g} vs {target:.3g}); "
                "using lambda = 1, the longest memory")
         return ForgettingChoice(1.0, float("inf"), None, rank, p, cond, kap, float(noise_std),
                                 float(noise_std) / rms_y, nu, target, max_condition,
                                 "record", msg)
+    mem, why, kap, nu = found
+    lam = 1.0 - 1.0 / mem if np.isfinite(mem) else 1.0
+    msg = (f"memory {mem:.4g} samples set by the {why} criterion" if why != "minimum"
+           else f"the shortest memory tried ({mem:.4g} samples) meets the criteria")
+    return ForgettingChoice(lam, mem, None if dt is None or not np.isfinite(mem) else mem * dt,
+                            rank, p, cond, kap, float(noise_std), float(noise_std) / rms_y,
+                            nu, target, max_condition, why, msg)
+
+
+def _full_rank(a: np.ndarray) -> tuple[int, float]:
+    """Rank and condition number of the column-normalised regressors ``a`` (rows, p);
+    ValueError naming the column when a column is zero or the rank is below p."""
+    p = a.shape[1]
+    norms = np.linalg.norm(a, axis=0)
+    if np.any(norms == 0):
+        j = int(np.flatnonzero(norms == 0)[0])
+        raise ValueError(f"X: column {j} is zero: column rank < {p}, the parameters are not "
+                         "identifiable from these data (no forgetting factor helps)")
+    _, sv, vt = np.linalg.svd(a / norms, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * max(a.shape) * np.finfo(float).eps))
+    if rank < p:
+        j = int(np.argmax(np.abs(vt[-1])))
+        raise ValueError(f"X: column rank {rank} < {p} parameters (column {j} is a "
+                         "combination of the others): not identifiable from these data, no "
+                         "forgetting factor helps")
+    return rank, float(sv[0] / sv[-1])
+
+
+def _shortest_memory(check: Callable[[float], tuple[bool, str, float, float]],
+                     grid: list[float]) -> tuple[float, str, float, float] | None:
+    """The shortest memory on ``grid`` that passes ``check``, refined by 8 bisections in
+    log N against the last failing one: (memory, limiting criterion, kappa, nu); None if
+    none passes. The criterion is "minimum" when the first grid point passes."""
+    prev_fail, why = None, "minimum"
+    for mem in grid:
+        ok, bad, kap, nu = check(mem)
+        if ok:
+            break
+        prev_fail, why = mem, bad
+    else:
+        return None
     if prev_fail is not None and np.isfinite(mem):
         lo, hi = prev_fail, mem
         for _ in range(8):
@@ -368,9 +392,4 @@ def choose_forgetting_factor(
             else:
                 lo, why = mid, bad_m
         mem = hi
-    lam = 1.0 - 1.0 / mem if np.isfinite(mem) else 1.0
-    msg = (f"memory {mem:.4g} samples set by the {why} criterion" if why != "minimum"
-           else f"the shortest memory tried ({mem:.4g} samples) meets the criteria")
-    return ForgettingChoice(lam, mem, None if dt is None or not np.isfinite(mem) else mem * dt,
-                            rank, p, cond, kap, float(noise_std), float(noise_std) / rms_y,
-                            nu, target, max_condition, why, msg)
+    return mem, why, kap, nu
