@@ -40,6 +40,7 @@ from scipy.optimize import brentq
 from hw_sim.flight.aircraft import G0, Airframe, aero_forces
 from hw_sim.flight.control import Autopilot, AutopilotGains, FlightState, Orbit
 from hw_sim.flight.frames import (
+    Quat,
     body_rates,
     dcm_to_euler,
     quat_from_euler,
@@ -51,7 +52,7 @@ from hw_sim.flight.frames import (
 from hw_sim.flight.plan import DEFAULT_PLAN, Phase, Plan, PlanError
 from hw_sim.flight.powertrain import Powertrain, balance
 from hw_sim.flight.sensors import ImuBiases, SensorConfig, draw_biases, measure
-from hw_sim.flight.turbulence import frozen_turbulence
+from hw_sim.flight.turbulence import FrozenTurbulence, frozen_turbulence
 from hw_sim.flight.wind import Thermal, WindField
 from models.atmosphere import isa
 
@@ -171,7 +172,7 @@ def simulate(plan: Plan = DEFAULT_PLAN, config: SimConfig | None = None,
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     cfg = config or SimConfig()
-    af, pt, dt = cfg.airframe, cfg.powertrain, cfg.dt_s
+    af, dt = cfg.airframe, cfg.dt_s
     rng_turb, rng_bias, rng_sens = (np.random.default_rng(s)
                                     for s in np.random.SeedSequence(seed).spawn(3))
     steps = [max(int(round(p.duration_s / dt)), 1) for p in plan.phases]
@@ -187,27 +188,66 @@ def simulate(plan: Plan = DEFAULT_PLAN, config: SimConfig | None = None,
     turb = frozen_turbulence(h0, plan.wind.turbulence_w20_m_s, wind.north_m_s, wind.east_m_s,
                              rng_turb)
 
-    # initial state: wings level, level flight at the start airspeed
+    state0 = _initial_state(plan, cfg, wind, turb, float(atm0.density_kg_m3))
+    air = _Atmosphere(cfg.home_alt_m, cfg.delta_t_isa_k)
+    rows, wind = _fly(plan, cfg, wind, turb, air, state0, phase_of, starts)
+
+    rec = np.array(rows, dtype=float)
+    # pressure and temperature are output only: interpolated for all rows at once
+    alt = rec[:, TRUTH_COLUMNS.index("alt_m")]
+    rec[:, TRUTH_COLUMNS.index("pressure_pa")], rec[:, TRUTH_COLUMNS.index("temperature_k")] = \
+        air.pressure_temperature(alt)
+    truth = pd.DataFrame(rec, columns=list(TRUTH_COLUMNS),
+                         index=pd.Index(np.arange(n) * dt, name="time_s"))
+    truth["phase_index"] = truth["phase_index"].astype(int)
+    truth.insert(0, "phase", [plan.phases[i].label for i in phase_of])
+    biases = draw_biases(cfg.sensors, rng_bias)
+    for i, ax in enumerate("xyz"):
+        truth[f"gyro_bias_{ax}"] = biases.gyro[i]
+    for i, ax in enumerate("xyz"):
+        truth[f"accel_bias_{ax}"] = biases.accel[i]
+    home = (cfg.home_lat_deg, cfg.home_lon_deg, cfg.home_alt_m)
+    log = measure(truth, cfg.sensors, biases, dt, home, rng_sens)
+    return FlightRun(log=log, truth=truth, plan=plan, config=cfg, seed=seed, biases=biases,
+                     thermals=wind.thermals)
+
+
+# quaternion body -> NED, ground velocity NED (m/s), position NED (m), ESC duty
+_State = tuple[Quat, float, float, float, float, float, float, float]
+
+
+def _initial_state(plan: Plan, cfg: SimConfig, wind: WindField, turb: FrozenTurbulence,
+                   rho0: float) -> _State:
+    """Wings level, level flight at the start airspeed and heading, in the wind and gust at
+    the start: (quat, vn, ve, vd, pn, pe, pd, duty); trimmed throttle if the first phase is
+    powered."""
+    af, pt = cfg.airframe, cfg.powertrain
+    h0 = plan.start_altitude_agl_m
     v0 = plan.start_airspeed_m_s
-    rho0 = float(atm0.density_kg_m3)
     alpha0 = float(af.polar.alpha_for_cl(af.weight_n / (0.5 * rho0 * v0**2 * af.wing_area_m2)))
     psi0 = math.radians(plan.start_heading_deg)
     quat = quat_from_euler(psi0, alpha0, 0.0)
     w0 = wind.at(0.0, 0.0, 0.0)
     g0n, g0e, _ = turb.at(0.0, 0.0, -h0)
-    vn, ve, vd = v0 * math.cos(psi0) + w0[0] + g0n, v0 * math.sin(psi0) + w0[1] + g0e, 0.0
-    pn, pe, pd_ = 0.0, 0.0, -h0
+    vn, ve = v0 * math.cos(psi0) + w0[0] + g0n, v0 * math.sin(psi0) + w0[1] + g0e
     first = plan.phases[0]
     powered = first.kind != "glide" and not (first.kind == "circle" and not first.throttle)
     duty = trim_throttle(af, pt, v0, rho0) if powered else 0.0
+    return quat, vn, ve, 0.0, 0.0, 0.0, -h0, duty
+
+
+def _fly(plan: Plan, cfg: SimConfig, wind: WindField, turb: FrozenTurbulence, air: _Atmosphere,
+         state0: _State, phase_of: np.ndarray,
+         starts: set[int]) -> tuple[list[tuple[float, ...]], WindField]:
+    """The time steps: aerodynamics, powertrain, autopilot and the strapdown integration;
+    one truth row per step, and the wind field with the thermals entered on the way."""
+    af, pt, dt, mass = cfg.airframe, cfg.powertrain, cfg.dt_s, cfg.airframe.mass_kg
+    quat, vn, ve, vd, pn, pe, pd_, duty = state0
     used_ah = 0.0
     omega_prev: float | None = None
     ap = Autopilot(cfg.autopilot, af)
-    air = _Atmosphere(cfg.home_alt_m, cfg.delta_t_isa_k)
     rows: list[tuple[float, ...]] = []
-    mass = af.mass_kg
-
-    for k in range(n):
+    for k in range(len(phase_of)):
         t = k * dt
         i_ph = int(phase_of[k])
         phase = plan.phases[i_ph]
@@ -269,25 +309,7 @@ def simulate(plan: Plan = DEFAULT_PLAN, config: SimConfig | None = None,
         duty = float(pt.esc.slew(duty, cmd.throttle, dt))
         used_ah += prop.bus_current_a * dt / 3600.0
         omega_prev = None if prop.folded else prop.omega_rad_s
-
-    rec = np.array(rows, dtype=float)
-    # pressure and temperature are output only: interpolated for all rows at once
-    alt = rec[:, TRUTH_COLUMNS.index("alt_m")]
-    rec[:, TRUTH_COLUMNS.index("pressure_pa")], rec[:, TRUTH_COLUMNS.index("temperature_k")] = \
-        air.pressure_temperature(alt)
-    truth = pd.DataFrame(rec, columns=list(TRUTH_COLUMNS),
-                         index=pd.Index(np.arange(n) * dt, name="time_s"))
-    truth["phase_index"] = truth["phase_index"].astype(int)
-    truth.insert(0, "phase", [plan.phases[i].label for i in phase_of])
-    biases = draw_biases(cfg.sensors, rng_bias)
-    for i, ax in enumerate("xyz"):
-        truth[f"gyro_bias_{ax}"] = biases.gyro[i]
-    for i, ax in enumerate("xyz"):
-        truth[f"accel_bias_{ax}"] = biases.accel[i]
-    home = (cfg.home_lat_deg, cfg.home_lon_deg, cfg.home_alt_m)
-    log = measure(truth, cfg.sensors, biases, dt, home, rng_sens)
-    return FlightRun(log=log, truth=truth, plan=plan, config=cfg, seed=seed, biases=biases,
-                     thermals=wind.thermals)
+    return rows, wind
 
 
 class _Atmosphere:
