@@ -5,7 +5,8 @@
 - No import cycle between any two modules of the tree, counting the imports inside functions
   and under ``TYPE_CHECKING`` (a cycle that only type checking sees is still one a reader has
   to untangle).
-- No module over 500 lines, no function over 80 (the style rule of the README).
+- No module over 500 lines, no function over 80 (the style rule of the README); a
+  function's docstring does not count (the equations it states are wanted, not a size).
 
 The import graph is grimp's (the engine of import-linter), built from the source files.
 """
@@ -79,12 +80,22 @@ def test_no_module_over_the_size_limit() -> None:
     assert long == [], "\n".join(long)
 
 
+def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """Lines from ``def`` to the function's end, less those of its docstring."""
+    n = (node.end_lineno or node.lineno) - node.lineno + 1
+    first = node.body[0]
+    if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+            and isinstance(first.value.value, str)):
+        n -= (first.end_lineno or first.lineno) - first.lineno + 1
+    return n
+
+
 def test_no_function_over_the_size_limit() -> None:
     long = []
     for p in _sources():
         for node in ast.walk(ast.parse(p.read_text(), filename=str(p))):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                n = (node.end_lineno or node.lineno) - node.lineno + 1
+                n = _code_lines(node)
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}: {n} lines")
     assert long == [], "\n".join(long)
