@@ -112,9 +112,9 @@ class ClockFit:
     def to_host(self, board_us: int | np.ndarray) -> float | np.ndarray:
         """Host monotonic time (s) of UNWRAPPED board tick(s) ``board_us``."""
         if isinstance(board_us, np.ndarray):
-            x = (board_us.astype(np.int64) - self.board_ref_us) * 1e-6
-        else:
-            x = (operator.index(board_us) - self.board_ref_us) * 1e-6
+            xa = (board_us.astype(np.int64) - self.board_ref_us) * 1e-6
+            return self.offset_s + xa + self.drift_ppm * 1e-6 * xa
+        x = (operator.index(board_us) - self.board_ref_us) * 1e-6
         return self.offset_s + x + self.drift_ppm * 1e-6 * x
 
 

@@ -70,8 +70,9 @@ def run(args: argparse.Namespace) -> int:
                   soft_wrap=True)
     console.print(f"plot: {path}", soft_wrap=True)
     if model_path is not None:
+        cp = "no torque" if model.cp_fit is None else f"{model.cp_fit.rmse:.4f}"
         console.print(f"propulsion model: {model_path}  (CT {model.ct_fit.rmse:.4f}, "
-                      f"CP {model.cp_fit.rmse:.4f} RMSE; J {model.j_range[0]:.2f}.."
+                      f"CP {cp} RMSE; J {model.j_range[0]:.2f}.."
                       f"{model.j_range[1]:.2f})", soft_wrap=True)
         m = model.motor_fit
         if m is not None:
