@@ -22,9 +22,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchctl.plan import SettleSpec  # noqa: E402
-from hw_sim.bench import SimBench, SimConfig  # noqa: E402
-from tests.sweep_bench import close_bench, open_bench, small_plan  # noqa: E402
+from benchctl.plan import SettleSpec
+from hw_sim.bench import SimBench, SimConfig
+from tests.sweep_bench import close_bench, open_bench, small_plan
 
 
 def run_mode(settle: SettleSpec, seed: int, reps: int = 2) -> dict[str, float]:

@@ -5,9 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+from models.types import Array
 
 #: Halvings of the bracket: 2**-60 of its width, below float64 resolution for any bracket.
 BISECTION_STEPS = 60

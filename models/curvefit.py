@@ -42,14 +42,14 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy import stats
 
 from models._validate import FloatOrArray, out
+from models.types import Array
 
 RPM_SCALE = 1000.0
 
-Array = NDArray[np.float64]
 
 
 def same_shape(values: dict[str, ArrayLike]) -> dict[str, Array]:

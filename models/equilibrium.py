@@ -46,8 +46,8 @@ from models.esc import Esc
 from models.motor import DCMotor
 from models.propeller import Propeller
 from models.supply import Supply
+from models.types import Array
 
-Array = NDArray[np.float64]
 Balance = Callable[[Array], Array]
 TWO_PI = 2.0 * math.pi
 #: Speeds sampled in the bracket to find the chosen root's interval.

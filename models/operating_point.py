@@ -49,8 +49,8 @@ from numpy.typing import ArrayLike, NDArray
 from models.curvefit import CurveFit
 from models.equilibrium import solve_balance
 from models.propulsion import PropulsionModel
+from models.types import Array
 
-Array = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 #: Relative step of the central differences (of a parameter's size or its sigma).
 DIFF_STEP = 1e-6

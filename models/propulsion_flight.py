@@ -43,8 +43,8 @@ from models._roots import bisect_falling
 from models.curvefit import CurveFit
 from models.operating_point import operating_point
 from models.propulsion import PropulsionModel
+from models.types import Array
 
-Array = NDArray[np.float64]
 RPM_ITERATIONS = 6
 
 

@@ -22,7 +22,7 @@ from estimation.reconstruction.state import normalize
 from hw_sim.ballistic import ShotConfig, cp_table, draw_cp_error, simulate_shot
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import recon_coverage as rc  # noqa: E402
+import recon_coverage as rc
 
 PORTS = rc.PORTS
 MC_SHOTS = 6

@@ -121,7 +121,7 @@ def test_colored_stepwise_rejects_drifting_noise_terms():
 def test_ffrls_tracks_a_mid_record_change_only_with_forgetting():
     rng = np.random.default_rng(9)
     n = 2000
-    X = np.column_stack([np.ones(n), rng.normal(size=n)])  # noqa: N806
+    X = np.column_stack([np.ones(n), rng.normal(size=n)])
     theta = np.where(np.arange(n)[:, None] < n // 2, [1.0, 2.0], [1.0, 3.0])
     y = np.sum(X * theta, axis=1) + 0.05 * rng.normal(size=n)
     forget = ffrls(y, X, forgetting_factor=0.98)
@@ -161,19 +161,19 @@ def _linear(seed: int, n: int, sigma: float, rho: float = 0.0):
     rng = np.random.default_rng(seed)
     x1 = rng.normal(size=n)
     x2 = rho * x1 + np.sqrt(1.0 - rho**2) * rng.normal(size=n)
-    X = np.column_stack([np.ones(n), x1, x2])  # noqa: N806
+    X = np.column_stack([np.ones(n), x1, x2])
     return X, X @ [1.0, 2.0, -1.0] + sigma * rng.normal(size=n)
 
 
 def test_chosen_forgetting_factor_follows_the_noise_and_conditioning_rule():
-    X, y = _linear(1, 8000, 0.02)  # noqa: N806
+    X, y = _linear(1, 8000, 0.02)
     low = choose_forgetting_factor(X, y, dt=0.02)
     assert low.noise_std == pytest.approx(0.02, rel=0.05)  # block-fit noise estimate
     assert low.column_rank == 3 and low.limited_by == "noise"
     assert low.memory_s == pytest.approx(low.memory_samples * 0.02)
     assert low.forgetting_factor == pytest.approx(1.0 - 1.0 / low.memory_samples)
     # 4x the noise -> N ~ 16x longer (nu ~ noise ratio / sqrt(N)); rms(y) barely changes
-    X, y4 = _linear(1, 8000, 0.08)  # noqa: N806
+    X, y4 = _linear(1, 8000, 0.08)
     high = choose_forgetting_factor(X, y4, dt=0.02)
     ratio = (high.noise_ratio / low.noise_ratio) ** 2
     assert high.memory_samples / low.memory_samples == pytest.approx(ratio, rel=0.25)
@@ -185,21 +185,21 @@ def test_chosen_forgetting_factor_follows_the_noise_and_conditioning_rule():
     scat = np.std(settled, axis=0) * np.sqrt(np.mean(X**2, axis=0)) / np.sqrt(np.mean(y**2))
     assert 0.6 * low.target < np.max(scat) < 1.4 * low.target
     # correlated regressors (VIF = 1 / (1 - 0.9^2) = 5.3) need a longer memory
-    Xc, yc = _linear(1, 8000, 0.02, rho=0.9)  # noqa: N806
+    Xc, yc = _linear(1, 8000, 0.02, rho=0.9)
     corr = choose_forgetting_factor(Xc, yc)
     assert corr.condition_number > 2.0 * low.condition_number
     assert corr.memory_samples > 3.0 * low.memory_samples
 
 
 def test_forgetting_choice_rank_deficient_or_too_noisy_data():
-    X, y = _linear(2, 2000, 0.02)  # noqa: N806
-    Xd = np.column_stack([X[:, :2], X[:, 0] + 2.0 * X[:, 1]])  # noqa: N806
+    X, y = _linear(2, 2000, 0.02)
+    Xd = np.column_stack([X[:, :2], X[:, 0] + 2.0 * X[:, 1]])
     with pytest.raises(ValueError, match=r"column rank 2 < 3 parameters"):
         choose_forgetting_factor(Xd, y)
     X[:, 2] = 0.0
     with pytest.raises(ValueError, match="column 2 is zero"):
         choose_forgetting_factor(X, y)
-    X, y = _linear(2, 2000, 0.5)  # noqa: N806
+    X, y = _linear(2, 2000, 0.5)
     loud = choose_forgetting_factor(X, y)  # needs ~600x the low-noise memory: > the record
     assert loud.forgetting_factor == 1.0 and loud.limited_by == "record"
     assert loud.estimate_noise > loud.target and "longest memory" in loud.message
@@ -209,7 +209,7 @@ def test_forgetting_choice_rank_deficient_or_too_noisy_data():
 def test_chosen_forgetting_factor_tracks_a_mid_record_change():
     rng = np.random.default_rng(9)
     n, change = 4000, 2100
-    X = np.column_stack([np.ones(n), rng.normal(size=n)])  # noqa: N806
+    X = np.column_stack([np.ones(n), rng.normal(size=n)])
     theta = np.where(np.arange(n)[:, None] < change, [1.0, 2.0], [1.0, 3.0])
     y = np.sum(X * theta, axis=1) + 0.05 * rng.normal(size=n)
     c = choose_forgetting_factor(X, y)

@@ -11,12 +11,12 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from benchctl.plots.figfile import save_figure  # noqa: E402
-from estimation.wind import TurnComparison, WindEstimate  # noqa: E402
-from models.geo import east_north_m  # noqa: E402
+from benchctl.plots.figfile import save_figure
+from estimation.wind import TurnComparison, WindEstimate
+from models.geo import east_north_m
 
 ARROW_SPACING_S = 5.0
 

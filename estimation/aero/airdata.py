@@ -18,11 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
 from models.atmosphere import air_density, isa
+from models.types import Array
 
-Array = NDArray[np.float64]
 WIND_COLUMNS = ("wind_n", "wind_e", "wind_d")
 
 

@@ -20,13 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from estimation.aero.airdata import Wind
 from estimation.phases import Phase
-
-Array = NDArray[np.float64]
+from models.types import Array
 
 
 @dataclass(frozen=True, eq=False)

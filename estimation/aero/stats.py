@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import statsmodels.api as sm
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Array = NDArray[np.float64]
+from models.types import Array
 
 
 def _hac(y: Array, x: Array, lags: int) -> tuple[Array, Array]:

@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from estimation.dragpolar.data import PolarData
 from estimation.dragpolar.kinematics import coefficients
@@ -42,8 +41,8 @@ from estimation.regression.colored_residuals import (
     equation_error_covariance,
     output_error_covariance,
 )
+from models.types import Array
 
-Array = NDArray[np.float64]
 CORRECTION = "Morelli-Klein residual spectrum (NASA CR-194893, 1994)"
 
 

@@ -19,11 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
 from models.atmosphere import GAMMA_AIR, R_AIR, isa
+from models.types import Array
 
-Array = NDArray[np.float64]
 REQUIRED = ("accel_x", "accel_z", "aoa", "airspeed_m_s", "vn", "ve", "vd", "gyro_x", "gyro_y",
             "gyro_z", "roll", "pitch", "yaw")
 THRUST_SIGMA_FRAC = 0.02

@@ -37,8 +37,8 @@ from scipy.spatial.transform import Rotation
 from estimation.dragpolar.data import PolarData
 from estimation.filters.eudf import jacobian
 from models.atmosphere import G0
+from models.types import Array
 
-Array = NDArray[np.float64]
 SENSOR_PARAMS = ("accel_x_scale", "accel_x_bias_m_s2", "accel_z_scale", "accel_z_bias_m_s2",
                  "aoa_scale", "aoa_bias_rad", "vane_x_m", "wind_n_m_s", "wind_e_m_s")
 THETA0 = np.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])

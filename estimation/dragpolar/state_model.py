@@ -33,11 +33,10 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from numpy.typing import NDArray
 
 from models.atmosphere import G0
+from models.types import Array
 
-Array = NDArray[np.float64]
 PARAMS = ("cl0", "cl_alpha", "cl_q", "cl_de", "cl_alpha2", "cd0", "k", "cd_alpha2", "cd_mach",
           "cd_cl", "gyro_q_bias_rad_s", "gyro_r_bias_rad_s", "aoa_scale", "aoa_bias_rad",
           "vane_x_m", "accel_x_scale", "accel_x_bias_m_s2", "accel_z_scale",

@@ -19,11 +19,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from estimation.dragpolar.data import PolarData
+from models.types import Array
 
-Array = NDArray[np.float64]
 CL_TERMS = ("alpha", "qhat", "delta_e", "alpha^2")
 CD_TERMS = ("CL^2", "alpha^2", "Mach", "CL")
 CL_FORCED, CD_FORCED = ("alpha",), ("CL^2",)

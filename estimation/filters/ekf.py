@@ -162,7 +162,7 @@ class FilterHistory:
         return np.sqrt(np.maximum(np.einsum("kii->ki", self.P_post), 0.0))
 
 
-def joseph_update(x: Array, P: Array, z: ArrayLike, model: MeasurementModel,  # noqa: N803
+def joseph_update(x: Array, P: Array, z: ArrayLike, model: MeasurementModel,
                   t: float) -> tuple[Array, Array]:
     """One EKF measurement update in Joseph form (see the module docstring).
 
@@ -179,19 +179,19 @@ def joseph_update(x: Array, P: Array, z: ArrayLike, model: MeasurementModel,  # 
         if z.shape != zhat.shape:
             raise ValueError(f"measurement {model.name!r} at t={t}: z has shape {z.shape}, "
                              f"h(x) gives {zhat.shape}")
-        R = np.atleast_2d(np.asarray(model.R(xi, t) if callable(model.R) else model.R,  # noqa: N806
+        R = np.atleast_2d(np.asarray(model.R(xi, t) if callable(model.R) else model.R,
                                      dtype=float))
-        H = model.jacobian(xi, t)  # noqa: N806
+        H = model.jacobian(xi, t)
         y = model.residual(z, zhat) if model.residual is not None else z - zhat
-        S = H @ P @ H.T + R  # noqa: N806
-        K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 with S, P symmetric  # noqa: N806
+        S = H @ P @ H.T + R
+        K = np.linalg.solve(S, H @ P).T  # P H^T S^-1 with S, P symmetric
         x_new = x + K @ (y - H @ (x - xi))
         done = bool(np.all(np.abs(x_new - xi) <= 1e-3 * sig))
         xi = x_new
         if done:
             break
     ikh = np.eye(x.size) - K @ H
-    P_new = ikh @ P @ ikh.T + K @ R @ K.T  # noqa: N806
+    P_new = ikh @ P @ ikh.T + K @ R @ K.T
     return xi, 0.5 * (P_new + P_new.T)
 
 
@@ -214,10 +214,10 @@ def _schedule(times: Array, measurements: Sequence[Measurement],
     return at
 
 
-def _check(x0: ArrayLike, P0: ArrayLike, times: ArrayLike,  # noqa: N803
+def _check(x0: ArrayLike, P0: ArrayLike, times: ArrayLike,
            inputs: ArrayLike | None) -> tuple[Array, Array, Array, Array]:
     x = np.asarray(x0, dtype=float).ravel()
-    P = np.asarray(P0, dtype=float)  # noqa: N806
+    P = np.asarray(P0, dtype=float)
     if P.shape != (x.size, x.size):
         raise ValueError(f"P0: expected shape ({x.size}, {x.size}), got {P.shape}")
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(P))):
@@ -231,7 +231,7 @@ def _check(x0: ArrayLike, P0: ArrayLike, times: ArrayLike,  # noqa: N803
 
 
 def run_ekf(process: ProcessModel, models: Sequence[MeasurementModel], x0: ArrayLike,
-            P0: ArrayLike, times: ArrayLike, measurements: Sequence[Measurement],  # noqa: N803
+            P0: ArrayLike, times: ArrayLike, measurements: Sequence[Measurement],
             inputs: ArrayLike | None = None, backward: bool = False) -> FilterHistory:
     """Run the EKF over ``times`` (forward from ``t[0]``, or backward from ``t[-1]``).
 
@@ -254,30 +254,30 @@ def run_ekf(process: ProcessModel, models: Sequence[MeasurementModel], x0: Array
     -------
     FilterHistory
     """
-    x, P, t, u = _check(x0, P0, times, inputs)  # noqa: N806
+    x, P, t, u = _check(x0, P0, times, inputs)
     by_name = {m.name: m for m in models}
     sched = _schedule(t, measurements, by_name)
-    n, N = x.size, t.size  # noqa: N806
+    n, N = x.size, t.size
     xs_prior, xs_post = np.empty((N, n)), np.empty((N, n))
-    Ps_prior, Ps_post = np.empty((N, n, n)), np.empty((N, n, n))  # noqa: N806
-    Fs = np.broadcast_to(np.eye(n), (N, n, n)).copy()  # noqa: N806
+    Ps_prior, Ps_post = np.empty((N, n, n)), np.empty((N, n, n))
+    Fs = np.broadcast_to(np.eye(n), (N, n, n)).copy()
     n_upd = np.zeros(N, dtype=int)
     order = range(N - 1, -1, -1) if backward else range(N)
     prev: int | None = None
     for k in order:
         if prev is not None:
             i = min(k, prev)  # interval index [t_i, t_{i+1}]
-            F = process.jacobian(x, u[i], t[prev], t[k])  # noqa: N806
-            Q = process.noise(x, u[i], t[i], t[i + 1])  # noqa: N806
+            F = process.jacobian(x, u[i], t[prev], t[k])
+            Q = process.noise(x, u[i], t[i], t[i + 1])
             x = np.asarray(process.f(x, u[i], t[prev], t[k]), dtype=float)
-            P = F @ (P + Q) @ F.T if backward else F @ P @ F.T + Q  # noqa: N806
-            P = 0.5 * (P + P.T)  # noqa: N806
+            P = F @ (P + Q) @ F.T if backward else F @ P @ F.T + Q
+            P = 0.5 * (P + P.T)
             if process.normalize is not None:
                 x = process.normalize(x)
             Fs[k] = F
         xs_prior[k], Ps_prior[k] = x, P
         for m in sched[k]:
-            x, P = joseph_update(x, P, m.z, by_name[m.model], t[k])  # noqa: N806
+            x, P = joseph_update(x, P, m.z, by_name[m.model], t[k])
             if process.normalize is not None:
                 x = process.normalize(x)
         n_upd[k] = len(sched[k])

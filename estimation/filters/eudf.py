@@ -52,10 +52,10 @@ class EUDFResult:
 def eudf(
     zs: ArrayLike,
     hx: StepFn,
-    R: ArrayLike,  # noqa: N803
+    R: ArrayLike,
     x0: ArrayLike,
-    P0: ArrayLike,  # noqa: N803
-    Q: ArrayLike | None = None,  # noqa: N803
+    P0: ArrayLike,
+    Q: ArrayLike | None = None,
     fx: StepFn | None = None,
     fx_jacobian: Callable[[Array, int], Array] | None = None,
     hx_jacobian: Callable[[Array, int], Array] | None = None,

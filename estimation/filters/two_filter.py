@@ -88,19 +88,19 @@ def fraser_potter(forward: FilterHistory, backward: FilterHistory,
                          f"({forward.direction}, {backward.direction})")
     if forward.t.shape != backward.t.shape or not np.allclose(forward.t, backward.t):
         raise ValueError("fraser_potter: the two passes are on different time grids")
-    xf, Pf = forward.x_post, forward.P_post  # noqa: N806
-    xb, Pb = backward.x_prior, backward.P_prior  # noqa: N806
-    x, P = np.empty_like(xf), np.empty_like(Pf)  # noqa: N806
+    xf, Pf = forward.x_post, forward.P_post
+    xb, Pb = backward.x_prior, backward.P_prior
+    x, P = np.empty_like(xf), np.empty_like(Pf)
     for k in range(xf.shape[0]):
         # G = P_f (P_f + P_b)^-1, solved with symmetric diagonal scaling D (states of very
         # different units): G = P_f D (D (P_f + P_b) D)^-1 D
         dsc = 1.0 / np.sqrt(np.maximum(np.diag(Pf[k] + Pb[k]), np.finfo(float).tiny))
-        S = (Pf[k] + Pb[k]) * np.outer(dsc, dsc)  # noqa: N806
-        G = (np.linalg.solve(S, (Pf[k] * dsc).T) * dsc[:, None]).T  # noqa: N806
+        S = (Pf[k] + Pb[k]) * np.outer(dsc, dsc)
+        G = (np.linalg.solve(S, (Pf[k] * dsc).T) * dsc[:, None]).T
         d = difference(xb[k], xf[k]) if difference is not None else xb[k] - xf[k]
         xk = xf[k] + G @ d
         x[k] = normalize(xk) if normalize is not None else xk
-        Pk = Pf[k] - G @ Pf[k]  # noqa: N806
+        Pk = Pf[k] - G @ Pf[k]
         P[k] = 0.5 * (Pk + Pk.T)
     return SmoothedHistory(t=forward.t, x=x, P=P, method="fraser-potter")
 
@@ -109,12 +109,12 @@ def rts(forward: FilterHistory) -> SmoothedHistory:
     """Rauch-Tung-Striebel smoother over a forward pass (module docstring)."""
     if forward.direction != "forward":
         raise ValueError(f"rts: needs a forward pass, got {forward.direction}")
-    N = forward.t.size  # noqa: N806
-    x, P = forward.x_post.copy(), forward.P_post.copy()  # noqa: N806
+    N = forward.t.size
+    x, P = forward.x_post.copy(), forward.P_post.copy()
     for k in range(N - 2, -1, -1):
-        F = forward.F[k + 1]  # noqa: N806
-        C = np.linalg.solve(forward.P_prior[k + 1], F @ forward.P_post[k]).T  # noqa: N806
+        F = forward.F[k + 1]
+        C = np.linalg.solve(forward.P_prior[k + 1], F @ forward.P_post[k]).T
         x[k] = forward.x_post[k] + C @ (x[k + 1] - forward.x_prior[k + 1])
-        Pk = forward.P_post[k] + C @ (P[k + 1] - forward.P_prior[k + 1]) @ C.T  # noqa: N806
+        Pk = forward.P_post[k] + C @ (P[k + 1] - forward.P_prior[k + 1]) @ C.T
         P[k] = 0.5 * (Pk + Pk.T)
     return SmoothedHistory(t=forward.t, x=x, P=P, method="rts")

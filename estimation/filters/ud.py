@@ -32,7 +32,7 @@ class UDState:
     d: Array
 
     @property
-    def P(self) -> Array:  # noqa: N802 - the conventional symbol
+    def P(self) -> Array:
         """The covariance ``U diag(d) U^T`` (formed only on request)."""
         return (self.U * self.d) @ self.U.T
 
@@ -47,7 +47,7 @@ def _square(name: str, a: ArrayLike, n: int | None = None) -> Array:
     return m
 
 
-def ud_decompose(P: ArrayLike) -> tuple[Array, Array]:  # noqa: N803
+def ud_decompose(P: ArrayLike) -> tuple[Array, Array]:
     """Factor a symmetric positive (semi-)definite ``P = U diag(d) U^T`` [Bierman]_ III.
 
     Column by column from the last::
@@ -106,7 +106,7 @@ def bierman_update(state: UDState, h: ArrayLike, r: float, z: float) -> UDState:
 
 
 @nb.njit(cache=True)
-def _bierman_nb(U, d, x, h, r, z):  # noqa: N803
+def _bierman_nb(U, d, x, h, r, z):
     """In-place recursion of :func:`bierman_update` (compiled)."""
     n = x.size
     f = U.T @ h
@@ -128,7 +128,7 @@ def _bierman_nb(U, d, x, h, r, z):  # noqa: N803
         x[i] += b[i] / alpha * innov
 
 
-def measurement_update(state: UDState, H: ArrayLike, R: ArrayLike, z: ArrayLike) -> UDState:  # noqa: N803
+def measurement_update(state: UDState, H: ArrayLike, R: ArrayLike, z: ArrayLike) -> UDState:
     """Vector measurement ``z = H x + v``, ``cov(v) = R``, as scalar Bierman updates.
 
     A non-diagonal ``R = L L^T`` is decorrelated first (``L^{-1} z = L^{-1} H x + w``,
@@ -152,9 +152,9 @@ def measurement_update(state: UDState, H: ArrayLike, R: ArrayLike, z: ArrayLike)
 
 def thornton_predict(
     state: UDState,
-    Phi: ArrayLike,  # noqa: N803
-    Q: ArrayLike,  # noqa: N803
-    G: ArrayLike | None = None,  # noqa: N803
+    Phi: ArrayLike,
+    Q: ArrayLike,
+    G: ArrayLike | None = None,
     x_pred: ArrayLike | None = None,
 ) -> UDState:
     """Time update ``x' = Phi x``, ``P' = Phi P Phi^T + G Q G^T`` by Thornton's MWGS.
@@ -181,7 +181,7 @@ def thornton_predict(
 
 
 @nb.njit(cache=True)
-def _mwgs_nb(W, Dw):  # noqa: N803
+def _mwgs_nb(W, Dw):
     """The modified weighted Gram-Schmidt sweep of :func:`thornton_predict` (compiled)."""
     n = W.shape[0]
     U = np.eye(n)
@@ -199,7 +199,7 @@ def _mwgs_nb(W, Dw):  # noqa: N803
     return U, d
 
 
-def ud_init(x0: ArrayLike, P0: ArrayLike) -> UDState:  # noqa: N803
+def ud_init(x0: ArrayLike, P0: ArrayLike) -> UDState:
     """A :class:`UDState` from a mean and a covariance."""
     x = np.asarray(x0, dtype=float).ravel()
     U, d = ud_decompose(_square("P0", P0, x.size))
@@ -217,12 +217,12 @@ class UDFilterResult:
 
 def ud_filter(
     zs: ArrayLike,
-    Phi: ArrayLike,  # noqa: N803
-    H: ArrayLike,  # noqa: N803
-    Q: ArrayLike,  # noqa: N803
-    R: ArrayLike,  # noqa: N803
+    Phi: ArrayLike,
+    H: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
     x0: ArrayLike,
-    P0: ArrayLike,  # noqa: N803
+    P0: ArrayLike,
 ) -> UDFilterResult:
     """Linear time-invariant U-D filter over measurements ``zs`` (shape (N, m)).
 

@@ -94,7 +94,7 @@ def detect_format(path: str | Path) -> str:
                     "an ArduPilot DataFlash .bin")
 
 
-def read(path: str | Path, format: str | None = None, **options: object) -> pd.DataFrame:  # noqa: A002
+def read(path: str | Path, format: str | None = None, **options: object) -> pd.DataFrame:
     """Read any supported flight log into a FlightLog.
 
     Parameters

@@ -94,7 +94,7 @@ def _collect(path: Path) -> tuple[dict[str, dict[str, np.ndarray]], str, int, in
             finally:
                 dfr.data_map.close()
                 dfr.filehandle.close()
-    except Exception as exc:  # noqa: BLE001 - pymavlink on a damaged file; one line
+    except Exception as exc:
         raise log_error(path, f"pymavlink cannot parse it ({type(exc).__name__}: "
                         f"{' '.join(str(exc).split())[:200]})") from None
     out = {}

@@ -33,12 +33,12 @@ from numpy.typing import NDArray
 
 from estimation.phases.options import SegmentOptions
 from estimation.phases.signals import Signals
+from models.types import Array
 
 KINDS = ("glide", "cruise", "turn")
 CODE_NAMES = ("", "glide", "cruise", "turn", "turn")
 """Kind of each label code: 0 none, 1 glide, 2 cruise, 3 turn right, 4 turn left."""
 
-Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
 
 

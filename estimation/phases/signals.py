@@ -26,15 +26,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
 from estimation.phases.options import SegmentOptions
 from models.geo import east_north_m
+from models.types import Array
 
 MIN_COURSE_SPEED_M_S = 2.0
 """Below this ground speed the GPS course is noise and gives no turn rate."""
 
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,9 +11,9 @@ body-axis rotation ``dtheta`` changes ``q`` by ``dq = Xi(q) dtheta / 2`` (Markle
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Array = NDArray[np.float64]
+from models.types import Array
 
 
 def _cols(a: Array) -> Array:

@@ -61,7 +61,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.interpolate import RegularGridInterpolator
 
 from estimation.filters.ekf import MeasurementModel
@@ -76,8 +76,7 @@ from estimation.reconstruction.state import (
     StateLayout,
 )
 from models.atmosphere import GAMMA_AIR
-
-Array = NDArray[np.float64]
+from models.types import Array
 
 
 def _wrap(a: Array) -> Array:

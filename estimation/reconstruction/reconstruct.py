@@ -53,7 +53,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from estimation.filters.ekf import FilterHistory, Measurement, MeasurementModel, run_ekf
 from estimation.filters.two_filter import SmoothedHistory, fraser_potter
@@ -70,8 +70,8 @@ from estimation.reconstruction.state import (
     normalize,
     process_model,
 )
+from models.types import Array
 
-Array = NDArray[np.float64]
 QUAT_NORM_SIGMA = 1e-2
 """1-sigma given to the quaternion's norm direction: no model depends on it (``h`` and ``f``
 use the normalised quaternion), so its value only keeps the covariances well conditioned."""
@@ -266,7 +266,7 @@ def state_difference(xb: Array, xf: Array) -> Array:
     return d
 
 
-def backward_prior(x: Array, p_end: Array, kappa: float,  # noqa: N803
+def backward_prior(x: Array, p_end: Array, kappa: float,
                    constants: list[int] | None = None,
                    p_constants: Array | None = None) -> Array:
     """``kappa^2 P_f(N)`` with the quaternion's norm direction reset (module docstring)::
@@ -292,7 +292,7 @@ def backward_prior(x: Array, p_end: Array, kappa: float,  # noqa: N803
     return 0.5 * (pb + pb.T)
 
 
-def remove_constant_prior(sm: SmoothedHistory, idx: list[int], p0: Array,  # noqa: N803
+def remove_constant_prior(sm: SmoothedHistory, idx: list[int], p0: Array,
                           m0: Array) -> SmoothedHistory:
     """Take the backward pass's prior ``N(m0, P0)`` on the constant states ``idx`` out of
     the Fraser-Potter estimate: the inverse of a Kalman update by the pseudo-measurement

@@ -45,13 +45,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from estimation.filters.ekf import ProcessModel, numerical_jacobian
 from estimation.reconstruction.frames import dcm, quat_exp, quat_mul
 from models.atmosphere import G0
+from models.types import Array
 
-Array = NDArray[np.float64]
 STATE_NAMES = ("north_m", "east_m", "down_m", "vn", "ve", "vd", "qw", "qx", "qy", "qz",
                "pressure_pa", "density_kg_m3")
 POS, VEL, QUAT, P, RHO = slice(0, 3), slice(3, 6), slice(6, 10), 10, 11

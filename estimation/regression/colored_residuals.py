@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-Array = NDArray[np.float64]
+from models.types import Array
 
 METHOD = "morelli-klein residual spectrum"
 BAND_SIGMAS = 2.0  # the white-noise band is +-2/sqrt(N)

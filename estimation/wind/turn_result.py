@@ -34,8 +34,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.stats import chi2, circmean, circstd
 
 from estimation.logs.errors import log_error
+from models.types import Array
 
-Array = NDArray[np.float64]
 REASONS = ("few_fixes", "duration", "course_gap", "airspeed_cv", "fit_rms", "fit_failed")
 """Why a turn is left out (see :mod:`estimation.wind.turns`)."""
 FRAME_COLUMNS = ("t_start_s", "t_end_s", "duration_s", "n_fixes", "direction", "wind_n",

@@ -84,7 +84,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import least_squares
 
@@ -101,8 +101,8 @@ from estimation.wind.turn_result import (
     circular_mean,
     wrap_pi,
 )
+from models.types import Array
 
-Array = NDArray[np.float64]
 FULL_TURN_RAD = 2.0 * np.pi
 
 __all__ = ["FRAME_COLUMNS", "REASONS", "Turn", "TurnReference", "centre_covariance",

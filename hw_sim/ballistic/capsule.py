@@ -33,11 +33,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from models.atmosphere import GAMMA_AIR
+from models.types import Array
 
-Array = NDArray[np.float64]
 INCH_M = 0.0254
 POUND_KG = 0.45359237
 

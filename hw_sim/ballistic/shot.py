@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
 from hw_sim.ballistic.capsule import Capsule, aero_angles, newtonian_cp
 from hw_sim.flight.frames import (
@@ -48,8 +47,8 @@ from hw_sim.flight.frames import (
     quat_to_dcm,
 )
 from models.atmosphere import G0, GAMMA_AIR, LAPSE_RATE_K_M, R_AIR
+from models.types import Array
 
-Array = NDArray[np.float64]
 RADAR_COLUMNS = ("radar_range_m", "radar_range_rate_m_s", "radar_azimuth", "radar_elevation")
 
 
