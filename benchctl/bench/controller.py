@@ -12,11 +12,14 @@ The controller knows the devices only as readers (the acquisition) and one
 the plan's ``[esc] command``); the plan's pulse widths become throttle fractions here.
 Whatever ends the run (a trip, Ctrl-C, an exception, a lost device) the ``finally`` path
 commands idle and disarm on every output first, then stores what is left. A trip idles the
-ESC from inside the tick that detected it, before anything else happens.
+ESC from inside the tick that detected it, before anything else happens. Every time is
+read from the injected ``clock`` (``time.monotonic`` by default), which is also the
+:class:`~benchctl.bench.safety.SafetyMonitor`'s.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -69,7 +72,18 @@ class SweepResult:
 
 
 class SweepController:
-    """Run ``plan`` on ``devices`` (open, with ``acq`` started), storing into ``store``."""
+    """Run ``plan`` on ``devices`` (open, with ``acq`` started), storing into ``store``.
+
+    Parameters
+    ----------
+    tick_s
+        The control tick: each tick waits up to this long for samples (``acq.drain``).
+    clock
+        Host monotonic time, s, on the time axis of the samples' stamps: every time the
+        controller reads (phases, heartbeat, events, the safety watchdog) comes from it.
+        ``time.monotonic`` on a bench; a simulated clock that ``acq.drain`` advances in
+        the unit tests (``tests/test_controller_unit.py``).
+    """
 
     def __init__(
         self,
@@ -81,6 +95,7 @@ class SweepController:
         metadata: dict | None = None,
         on_progress: Callable[[Progress], None] | None = None,
         tick_s: float = 0.01,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         throttle = devices.select_throttle(plan.esc.get("command"))
         if throttle is None:
@@ -94,10 +109,11 @@ class SweepController:
         self.metadata = metadata or {}
         self.on_progress = on_progress
         self.tick_s = tick_s
+        self.clock = clock
         self.progress = Progress(n_steps=sum(1 for _ in plan.steps()))
         self.run_id = -1
         self._pulse = float(IDLE_US)
-        self._last_hb = 0.0
+        self._last_hb = -math.inf  # the first tick sends one, whatever the clock's origin
         self._t0 = 0.0
         self._safety: SafetyMonitor | None = None
         self._sink: list[Sample] | None = None
@@ -111,7 +127,7 @@ class SweepController:
     def _tick(self) -> float:
         """One control tick; returns the time. Raises :class:`Tripped` after idling."""
         batch = self.acq.drain(timeout=self.tick_s)
-        now = time.monotonic()
+        now = self.clock()
         if batch:
             self.store.add_samples(self.run_id, batch)
             if self._sink is not None:
@@ -147,7 +163,7 @@ class SweepController:
             command(*args)
         except DeviceDisconnected as exc:
             self._idle_now()
-            raise Tripped(Trip("link", time.monotonic(), str(exc),
+            raise Tripped(Trip("link", self.clock(), str(exc),
                                values=dict(self._safety.latest))) from None
 
     def _command(self, pulse_us: float) -> None:
@@ -158,7 +174,7 @@ class SweepController:
         if self._idle_t is None:
             self._pulse = IDLE_US
             failures = self.devices.safe_idle()
-            self._idle_t = time.monotonic()
+            self._idle_t = self.clock()
             self.store.add_event(self.run_id, self._idle_t, "idle",
                                  {"failures": failures} if failures else None)
 
@@ -166,17 +182,17 @@ class SweepController:
         """Store what is still arriving until every output confirms idle (the DAQ board:
         OUT 1000 us, disarmed), so the record ends with the confirmation; at most
         ``timeout_s``."""
-        end = time.monotonic() + timeout_s
+        end = self.clock() + timeout_s
         pending = self.devices.outputs
         while True:
             batch = self.acq.drain(timeout=0.02)
             self.store.add_samples(self.run_id, batch)
             pending = [o for o in pending if not o.idle_confirmed(batch)]
-            if not pending or time.monotonic() > end:
+            if not pending or self.clock() > end:
                 return
 
     def _event(self, event: str, step: int | None = None, **detail: object) -> None:
-        self.store.add_event(self.run_id, time.monotonic(), event, detail or None, step)
+        self.store.add_event(self.run_id, self.clock(), event, detail or None, step)
 
     # ---- phases -------------------------------------------------------------------------
     def _tunnel(self, airspeed: float, index: int | None) -> None:
@@ -185,7 +201,7 @@ class SweepController:
         self._event("tunnel", index, setpoint_m_s=airspeed,
                     action=self.tunnel.request(airspeed))
         self._air = AirspeedWait(airspeed, tun["tolerance_m_s"], tun["steady_s"])
-        start = time.monotonic()
+        start = self.clock()
         self.progress.phase = "tunnel"
         while True:
             now = self._tick()
@@ -200,7 +216,7 @@ class SweepController:
 
     def _slew(self, target: float, rate: float) -> None:
         self.progress.phase = "slew"
-        last = time.monotonic()
+        last = self.clock()
         while self._pulse != target:
             now = self._tick()
             dp = rate * (now - last)
@@ -209,8 +225,8 @@ class SweepController:
             self._command(min(p + dp, target) if target > p else max(p - dp, target))
 
     def _wait(self, seconds: float) -> float:
-        end = time.monotonic() + seconds
-        now = time.monotonic()
+        end = self.clock() + seconds
+        now = self.clock()
         while now < end:
             now = self._tick()
         return now
@@ -218,7 +234,7 @@ class SweepController:
     def _settle(self, step: Step) -> tuple[float, bool]:
         spec = step.settle
         self.progress.phase = "settle"
-        start = time.monotonic()
+        start = self.clock()
         self._rpm.clear()
         self._thrust.clear()
         now = self._wait(spec.fixed_s)
@@ -236,7 +252,7 @@ class SweepController:
         start and end time."""
         self._sink = []
         try:
-            t0 = time.monotonic()
+            t0 = self.clock()
             t1 = self._wait(seconds)
         finally:
             samples, self._sink = self._sink, None
@@ -273,8 +289,8 @@ class SweepController:
         if self._air is None or self._air.setpoint != 0.0:
             self._tunnel(0.0, None)
         self.progress.phase = "zero"
-        end = time.monotonic() + 5.0
-        while time.monotonic() < end and self._safety.latest.get("rpm", 0.0) > 30.0:
+        end = self.clock() + 5.0
+        while self.clock() < end and self._safety.latest.get("rpm", 0.0) > 30.0:
             self._tick()
         lc = [s for s in self._collect(0.5)[0] if s.kind == "lc"]
         if not lc:
@@ -305,8 +321,8 @@ class SweepController:
         # what arrived before the run is stored with it, but not judged: the limits and
         # watchdogs start now
         self.store.add_samples(self.run_id, self.acq.drain())
-        self._t0 = time.monotonic()
-        self._safety = SafetyMonitor(self.plan.limits, self._t0)
+        self._t0 = self.clock()
+        self._safety = SafetyMonitor(self.plan.limits, self._t0, clock=self.clock)
         points: list[SteadyPoint] = []
         settles: list[float] = []
         status, trip = "completed", None
@@ -322,10 +338,10 @@ class SweepController:
             status, trip = "tripped", exc.trip
         except KeyboardInterrupt:
             status = "aborted"
-            trip = Trip("interrupt", time.monotonic(), "interrupted by the operator (Ctrl-C)")
+            trip = Trip("interrupt", self.clock(), "interrupted by the operator (Ctrl-C)")
         except Exception as exc:
             status = "failed"
-            trip = Trip("exception", time.monotonic(), f"{type(exc).__name__}: {exc}")
+            trip = Trip("exception", self.clock(), f"{type(exc).__name__}: {exc}")
             raise
         finally:
             self._idle_now()
