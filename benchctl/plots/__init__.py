@@ -3,5 +3,6 @@
 
 :mod:`~benchctl.plots.bench` (a run's samples and the fitted propulsion model),
 :mod:`~benchctl.plots.operating_point`, :mod:`~benchctl.plots.aero` (lift and drag polars),
+:mod:`~benchctl.plots.flight` (a flight and its phases),
 :mod:`~benchctl.plots.wind`, :mod:`~benchctl.plots.reconstruction`.
 """

@@ -1,4 +1,5 @@
-"""Writing a finished matplotlib figure: one place for the file handling of every plot."""
+"""Writing a finished matplotlib figure (one place for the file handling of every plot), and
+the labels every ground-track panel shares."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import TYPE_CHECKING
 from benchctl.errors import BenchctlError
 
 if TYPE_CHECKING:  # matplotlib is imported by the plotting code, not at start-up
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 
@@ -25,3 +27,14 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
     finally:
         plt.close(fig)
     return dest
+
+
+def label_track(ax: Axes, has_track: bool) -> None:
+    """Axis labels (east, north in m) and grid of a ground-track panel; a note in its middle
+    where the log has no position."""
+    if not has_track:
+        ax.text(0.5, 0.5, "no lat_deg / lon_deg: no ground track", ha="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.grid(alpha=0.3)

@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from benchctl.plots.figfile import save_figure
+from benchctl.plots.figfile import label_track, save_figure
 from estimation.wind import TurnComparison, WindEstimate
 from models.geo import east_north_m
 
@@ -95,7 +95,8 @@ def plot_wind(result: WindEstimate, path: str | Path, title: str = "",
     else:
         east = north = np.full(t.shape, np.nan)
     ok = air & np.isfinite(east) & np.isfinite(north) & np.isfinite(w).all(axis=1)
-    if ok.any():
+    has_track = bool(ok.any())
+    if has_track:
         ax_map.plot(east[ok], north[ok], lw=0.5, color="0.6")
         dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
         idx = np.flatnonzero(ok)[:: max(int(round(ARROW_SPACING_S / dt)), 1)]
@@ -107,10 +108,5 @@ def plot_wind(result: WindEstimate, path: str | Path, title: str = "",
         fig.colorbar(q, ax=ax_map, label="updraft -wind_d (m/s)", shrink=0.6)
         ax_map.set_aspect("equal", adjustable="datalim")
         ax_map.set_title("horizontal wind along the track (1 m/s = 10 m)")
-    else:
-        ax_map.text(0.5, 0.5, "no lat_deg / lon_deg: no ground track", ha="center",
-                    transform=ax_map.transAxes)
-    ax_map.set_xlabel("east (m)")
-    ax_map.set_ylabel("north (m)")
-    ax_map.grid(alpha=0.3)
+    label_track(ax_map, has_track)
     return save_figure(fig, path)
