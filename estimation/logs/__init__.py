@@ -33,7 +33,7 @@ from pathlib import Path
 import pandas as pd
 
 from estimation.logs.canonical import read_canonical, write_csv
-from estimation.logs.errors import LogError, log_error
+from estimation.logs.errors import LogError, log_error, open_log
 from estimation.logs.frame import (
     CANONICAL_COLUMNS,
     DATA_COLUMNS,
@@ -60,15 +60,8 @@ def detect_format(path: str | Path) -> str:
         Missing, unreadable or empty file, or content that matches no supported format.
     """
     p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(_SNIFF)
-    except FileNotFoundError:
-        raise log_error(p, "no such file") from None
-    except IsADirectoryError:
-        raise log_error(p, "is a directory, not a log file") from None
-    except OSError as exc:
-        raise log_error(p, f"cannot be read: {exc.strerror or exc}") from None
+    with open_log(p) as fh:
+        head = fh.read(_SNIFF)
     if not head:
         raise log_error(p, "empty file")
     if head.startswith(ULOG_MAGIC):

@@ -1,6 +1,9 @@
-"""The one exception type of :mod:`estimation.logs`."""
+"""The one exception type of :mod:`estimation.logs`, and opening a log file with it."""
 
 from __future__ import annotations
+
+from io import BufferedReader
+from pathlib import Path
 
 
 class LogError(ValueError):
@@ -20,3 +23,16 @@ def log_error(path: object, message: str) -> LogError:
     """
     text = " ".join(str(message).split())  # one line, whatever the cause's message was
     return LogError(f"{path}: {text}" if path is not None else text)
+
+
+def open_log(path: str | Path) -> BufferedReader:
+    """``open(path, "rb")``; a missing file, a directory or an unreadable file is a
+    :class:`LogError` naming it (the caller closes the file)."""
+    try:
+        return open(path, "rb")
+    except FileNotFoundError:
+        raise log_error(path, "no such file") from None
+    except IsADirectoryError:
+        raise log_error(path, "is a directory, not a log file") from None
+    except OSError as exc:
+        raise log_error(path, f"cannot be read: {exc.strerror or exc}") from None

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from estimation.logs.errors import LogError, log_error
+from estimation.logs.errors import LogError, log_error, open_log
 
 NA_VALUES = ("", "nan", "NaN", "NAN", "-nan", "NA", "N/A")
 """Cells read as "no sample"; anything else that is not a number is an error."""
@@ -53,15 +53,8 @@ class Table:
 
 def read_bytes(path: str | Path) -> bytes:
     """The file's bytes; :class:`LogError` for a missing, unreadable or empty file."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise log_error(path, "no such file") from None
-    except IsADirectoryError:
-        raise log_error(path, "is a directory, not a log file") from None
-    except OSError as exc:
-        raise log_error(path, f"cannot be read: {exc.strerror or exc}") from None
+    with open_log(path) as fh:
+        data = fh.read()
     if not data:
         raise log_error(path, "empty file")
     return data

@@ -63,7 +63,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from estimation.logs.errors import log_error
+from estimation.logs.errors import log_error, open_log
 from estimation.logs.frame import make_frame
 from estimation.logs.magic import ULOG_MAGIC
 from estimation.logs.timebase import Stream, StreamCollector, clean, median_dt, resample
@@ -276,14 +276,7 @@ def _open_ulog(path: Path) -> tuple[Any, _TrackedFile, str]:
     from pyulog import ULog
     from pyulog.core import ULogException
 
-    try:
-        fh = open(path, "rb")
-    except FileNotFoundError:
-        raise log_error(path, "no such file") from None
-    except IsADirectoryError:
-        raise log_error(path, "is a directory, not a log file") from None
-    except OSError as exc:
-        raise log_error(path, f"cannot be read: {exc.strerror or exc}") from None
+    fh = open_log(path)
     tracked = _TrackedFile(fh)
     printed = io.StringIO()
     try:
