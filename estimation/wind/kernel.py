@@ -3,6 +3,12 @@
 UKF steps of :mod:`estimation.filters.kernels`. They give the numbers of the numpy
 implementation (:func:`estimation.filters.run` / :func:`~estimation.filters.smooth` with the
 functions of :mod:`estimation.wind.model`) to rounding.
+
+Parameters are named tuples read by name: the model's
+:class:`~estimation.wind.model.WindParams` (layout, process noise, walk adaptation, fixed
+gain, reset speed), the filter's :class:`~estimation.filters.kernels.Unscented` and
+:class:`~estimation.filters.kernels.Gates`, and the outputs :class:`FilterRecord`; the walk
+adaptation's running state is a vector indexed by the ``ST_*`` names.
 """
 
 from __future__ import annotations
@@ -342,7 +348,8 @@ def filter_loop(t, u, z, x0, s0, r, ut, gates, p, out):
     repairs = 0
     adapt = p.walk.window_s > 0.0
     st = walk_state(p.walk)
-    wm, wc, inn, nis = ut.wm, ut.wc, out.innovations, out.nis  # bound once: see workspace()
+    # the arrays of the tuples bound once (a tuple's arrays are counted each time it is bound)
+    wm, wc, inn, nis, x_out, s_out = ut.wm, ut.wc, out.innovations, out.nis, out.x, out.s
     for k in range(t.shape[0]):
         if k > 0:
             dt = t[k] - t[k - 1]
@@ -364,7 +371,7 @@ def filter_loop(t, u, z, x0, s0, r, ut, gates, p, out):
                 nis[k, gi] = np.nan
         if adapt:
             adapt_walk(inn, u, k, t, p.walk, st)
-        _store(x, s, k, out.x, out.s)
+        _store(x, s, k, x_out, s_out)
     return repairs
 
 
