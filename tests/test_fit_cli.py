@@ -146,7 +146,7 @@ def test_fit_of_a_run_store_reads_steady_points_as_before(tmp_path: Path) -> Non
     and to the same model as the run's CSV export."""
     import hashlib
 
-    from tests.test_store import golden_run
+    from tests.test_store_points import golden_run
 
     db = tmp_path / "runs.db"
     golden_run(db)
