@@ -16,12 +16,12 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 
 @dataclass(frozen=True, slots=True)
 class LoadCellSample:
-    kind: ClassVar[str] = "lc"
+    kind: ClassVar[Literal["lc"]] = "lc"
     t: float
     source: str
     thrust_n: float
@@ -34,7 +34,7 @@ class LoadCellSample:
 
 @dataclass(frozen=True, slots=True)
 class RpmSample:
-    kind: ClassVar[str] = "rpm"
+    kind: ClassVar[Literal["rpm"]] = "rpm"
     t: float
     source: str
     rpm: float
@@ -45,7 +45,7 @@ class RpmSample:
 
 @dataclass(frozen=True, slots=True)
 class PowerSample:
-    kind: ClassVar[str] = "pwr"
+    kind: ClassVar[Literal["pwr"]] = "pwr"
     t: float
     source: str
     voltage_v: float
@@ -60,7 +60,7 @@ class PowerSample:
 
 @dataclass(frozen=True, slots=True)
 class AirSample:
-    kind: ClassVar[str] = "air"
+    kind: ClassVar[Literal["air"]] = "air"
     t: float
     source: str
     dynamic_pressure_pa: float
@@ -74,7 +74,7 @@ class AirSample:
 
 @dataclass(frozen=True, slots=True)
 class OutputSample:
-    kind: ClassVar[str] = "out"
+    kind: ClassVar[Literal["out"]] = "out"
     t: float
     source: str
     pulse_us: int
@@ -83,7 +83,7 @@ class OutputSample:
 
 @dataclass(frozen=True, slots=True)
 class BoardStatusSample:
-    kind: ClassVar[str] = "stat"
+    kind: ClassVar[Literal["stat"]] = "stat"
     t: float
     source: str
     armed: bool
@@ -95,7 +95,7 @@ class BoardStatusSample:
 class BoardMessage:
     """An ``ERR`` sentence (code 0 is the ``ok`` answer to TARE)."""
 
-    kind: ClassVar[str] = "err"
+    kind: ClassVar[Literal["err"]] = "err"
     t: float
     source: str
     code: int
@@ -106,7 +106,7 @@ class BoardMessage:
 class EscTelemetrySample:
     """ESC telemetry (KISS or DroneCAN). ``rpm`` is mechanical; NaN where not reported."""
 
-    kind: ClassVar[str] = "esc"
+    kind: ClassVar[Literal["esc"]] = "esc"
     t: float
     source: str
     voltage_v: float
@@ -121,7 +121,7 @@ class EscTelemetrySample:
 class LinkEvent:
     """A device's transport went away (``connected`` False) or came back (True)."""
 
-    kind: ClassVar[str] = "link"
+    kind: ClassVar[Literal["link"]] = "link"
     t: float
     source: str
     connected: bool

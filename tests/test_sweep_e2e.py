@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from benchctl.bench.safety import PROTOCOL_MAX_GAP_S
 from benchctl.bench.tunnel import OperatorTunnel
 from benchctl.plan import Limit, Limits
 from hw_sim.bench import SimBench, SimConfig
@@ -38,13 +39,15 @@ def test_steady_points_match_the_truth(bench: Bench) -> None:
     res = bench.sweep(plan)
     summary = bench.store.run_info(res.run_id)["summary"]
     assert res.status == "completed" and len(res.points) == 4, summary
-    # every required stream came inside the production watchdog (0.2 s; the tach within its
-    # protocol's 250 ms "stopped" period + the 10 Hz repeat + 0.2 s: safety.PROTOCOL_MAX_GAP_S);
-    # ~10 ms on an idle machine, up to 0.19 s measured on a loaded 2-core machine with the
-    # in-process simulator
+    # every required stream came inside this plan's watchdog (the tach within its protocol's
+    # 250 ms "stopped" period + the 10 Hz repeat: > 0.2 s by design). ~10 ms on an idle
+    # machine; 0.21 s was measured on a 2-core machine at load 8 with the in-process
+    # simulator, so the production 0.2 s is no bound here (test_faults_e2e tests it)
     silence = summary["longest_silence_s"]
     assert set(silence) == {"lc", "pwr", "rpm"}
-    assert silence["lc"] < 0.2 and silence["pwr"] < 0.2 and 0.2 < silence["rpm"] < 0.55
+    watchdog = plan.limits.watchdog_s
+    assert silence["lc"] < watchdog and silence["pwr"] < watchdog
+    assert 0.2 < silence["rpm"] < max(watchdog, PROTOCOL_MAX_GAP_S["rpm"])
     stored = bench.store.points(res.run_id)
     assert len(stored) == 4
     for p in res.points:

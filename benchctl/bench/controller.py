@@ -29,7 +29,7 @@ from benchctl.bench.devices.throttle import IDLE_US, throttle_of_pulse
 from benchctl.bench.gcpause import quiet_gc, responsive_threads
 from benchctl.bench.hardware import Devices
 from benchctl.bench.safety import SafetyMonitor, Trip
-from benchctl.bench.steady import Window, average_point, steady_state
+from benchctl.bench.steady import SteadyDetector, average_point
 from benchctl.bench.tunnel import AirspeedWait, Tunnel
 from benchctl.errors import BenchctlError, DeviceDisconnected
 from benchctl.plan import Plan, Step
@@ -117,11 +117,17 @@ class SweepController:
         self._t0 = 0.0
         self._safety: SafetyMonitor | None = None
         self._sink: list[Sample] | None = None
-        self._rpm = Window(plan.settle.window_s)
-        self._thrust = Window(plan.settle.window_s)
+        self._detector: SteadyDetector | None = None
         self._air: AirspeedWait | None = None
         self._idle_t: float | None = None
         self.zero_shift: dict | None = None
+
+    @property
+    def safety(self) -> SafetyMonitor:
+        """The run's safety monitor (it exists from the start of :meth:`run`)."""
+        if self._safety is None:
+            raise RuntimeError("the safety monitor is made when the run starts")
+        return self._safety
 
     # ---- the loop -----------------------------------------------------------------------
     def _tick(self) -> float:
@@ -132,14 +138,13 @@ class SweepController:
             self.store.add_samples(self.run_id, batch)
             if self._sink is not None:
                 self._sink.extend(batch)
-            for s in batch:
-                if s.kind == "lc":
-                    self._thrust.add(s.t, s.thrust_n)
-                elif s.kind == "rpm":
-                    self._rpm.add(s.t, s.rpm)
-                elif s.kind == "air" and self._air is not None:
-                    self._air.add(s.t, s.airspeed_m_s)
-        safety = self._safety
+            if self._detector is not None:
+                self._detector.add(batch)
+            if self._air is not None:
+                for s in batch:
+                    if s.kind == "air":
+                        self._air.add(s.t, s.airspeed_m_s)
+        safety = self.safety
         trip = safety.update(batch) if batch else None
         trip = trip or safety.watchdog(now)
         if trip is None and self.acq.errors:
@@ -164,7 +169,7 @@ class SweepController:
         except DeviceDisconnected as exc:
             self._idle_now()
             raise Tripped(Trip("link", self.clock(), str(exc),
-                               values=dict(self._safety.latest))) from None
+                               values=dict(self.safety.latest))) from None
 
     def _command(self, pulse_us: float) -> None:
         self._pulse = pulse_us
@@ -212,7 +217,7 @@ class SweepController:
             if timeout is not None and now - start > timeout:
                 self._idle_now()
                 raise Tripped(Trip("tunnel", now, f"tunnel did not reach {airspeed:g} m/s "
-                                   f"within {timeout:g} s", values=dict(self._safety.latest)))
+                                   f"within {timeout:g} s", values=dict(self.safety.latest)))
 
     def _slew(self, target: float, rate: float) -> None:
         self.progress.phase = "slew"
@@ -232,20 +237,16 @@ class SweepController:
         return now
 
     def _settle(self, step: Step) -> tuple[float, bool]:
-        spec = step.settle
+        """The settle phase, by :class:`~benchctl.bench.steady.SteadyDetector` on this
+        controller's clock: at least ``fixed_s``, then until steady, at most ``max_s``.
+        Returns the settle time and whether it ended steady."""
         self.progress.phase = "settle"
-        start = self.clock()
-        self._rpm.clear()
-        self._thrust.clear()
-        now = self._wait(spec.fixed_s)
-        if spec.mode == "fixed":
-            return now - start, True
-        while now - start < spec.max_s:
-            st = steady_state(self._rpm, self._thrust, now, spec.rpm_tol, spec.thrust_tol_n)
-            if st.steady:
-                return now - start, True
+        self._detector = det = SteadyDetector.from_spec(step.settle, clock=self.clock)
+        now = self._wait(step.settle.fixed_s)
+        while (status := det.status(now)) == "settling":
             now = self._tick()
-        return now - start, False
+        self._detector = None  # the dwell does not need it
+        return now - det.started, status == "steady"
 
     def _collect(self, seconds: float) -> tuple[list[Sample], float, float]:
         """Keep control for ``seconds`` and return the samples of that window with its
@@ -290,7 +291,7 @@ class SweepController:
             self._tunnel(0.0, None)
         self.progress.phase = "zero"
         end = self.clock() + 5.0
-        while self.clock() < end and self._safety.latest.get("rpm", 0.0) > 30.0:
+        while self.clock() < end and self.safety.latest.get("rpm", 0.0) > 30.0:
             self._tick()
         lc = [s for s in self._collect(0.5)[0] if s.kind == "lc"]
         if not lc:

@@ -25,10 +25,14 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from benchctl.samples import Sample, SteadyPoint
+
+if TYPE_CHECKING:
+    from benchctl.plan import SettleSpec
 
 __all__ = ["SteadyDetector", "SteadyPoint", "SteadyState", "Window", "average_point",
            "steady_state"]
@@ -133,12 +137,11 @@ class SteadyDetector:
         self.started = clock()
 
     @classmethod
-    def from_spec(cls, spec: object, clock: Callable[[], float] = time.monotonic
+    def from_spec(cls, spec: SettleSpec, clock: Callable[[], float] = time.monotonic
                   ) -> SteadyDetector:
         """From a plan's :class:`~benchctl.plan.SettleSpec` (``fixed_s`` is ``min_s``)."""
-        return cls(spec.window_s, spec.rpm_tol, spec.thrust_tol_n,  # type: ignore[attr-defined]
-                   min_s=spec.fixed_s, max_s=spec.max_s,  # type: ignore[attr-defined]
-                   fixed=spec.mode == "fixed", clock=clock)  # type: ignore[attr-defined]
+        return cls(spec.window_s, spec.rpm_tol, spec.thrust_tol_n, min_s=spec.fixed_s,
+                   max_s=spec.max_s, fixed=spec.mode == "fixed", clock=clock)
 
     def restart(self) -> None:
         """A new set point: empty windows, the settle time counts from now."""
@@ -193,20 +196,19 @@ def average_point(samples: Iterable[Sample], pulse_us: int,
         "airspeed_m_s", "rho_kg_m3", "rpm", "thrust_n", "torque_nm", "voltage_v", "current_a",
         "esc_rpm", "esc_temperature_k", "dp")}
     for s in samples:
-        k = s.kind
-        if k == "lc":
+        if s.kind == "lc":
             cols["thrust_n"].append(s.thrust_n)
             cols["torque_nm"].append(s.torque_nm)
-        elif k == "pwr":
+        elif s.kind == "pwr":
             cols["voltage_v"].append(s.voltage_v)
             cols["current_a"].append(s.current_a)
-        elif k == "rpm" and s.period_us > 0:
+        elif s.kind == "rpm" and s.period_us > 0:
             cols["rpm"].append(s.rpm)
-        elif k == "air":
+        elif s.kind == "air":
             cols["airspeed_m_s"].append(s.airspeed_m_s)
             cols["rho_kg_m3"].append(s.density_kg_m3)
             cols["dp"].append(s.dynamic_pressure_pa)
-        elif k == "esc":
+        elif s.kind == "esc":
             cols["esc_rpm"].append(s.rpm)
             cols["esc_temperature_k"].append(s.temperature_k)
     if not cols["rpm"] and cols["esc_rpm"]:

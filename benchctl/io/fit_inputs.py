@@ -58,12 +58,18 @@ def _dimensional(name: str, kind: str, df: pd.DataFrame, diameter_m: float | Non
         notes.append(f"{name}: no air density in the data, rho = {rho_default} kg/m^3 (--rho)")
     else:
         raise BenchctlError(f"{name}: no rho_kg_m3 column: give the air density with --rho")
-    get = (lambda c: df[c].to_numpy(float) if c in df else None)  # noqa: E731
-    airspeed = get("airspeed_m_s")
-    table = coefficients(
-        np.zeros(len(df)) if airspeed is None else airspeed, rho, get("rpm"),
-        get("thrust_n"), get("torque_nm") if "torque_nm" in df else np.full(len(df), np.nan),
-        d, get("voltage_v"), get("current_a"))
+    def get(c: str) -> np.ndarray | None:
+        return df[c].to_numpy(float) if c in df else None
+
+    def column(c: str, default: float) -> np.ndarray:
+        return df[c].to_numpy(float) if c in df else np.full(len(df), default)
+
+    for c in ("rpm", "thrust_n"):
+        if c not in df:
+            raise BenchctlError(f"{name}: no {c!r} column")
+    table = coefficients(column("airspeed_m_s", 0.0), rho, column("rpm", np.nan),
+                         column("thrust_n", np.nan), column("torque_nm", np.nan), d,
+                         get("voltage_v"), get("current_a"))
     return Source(name, kind, table, d, notes, df)
 
 

@@ -153,7 +153,7 @@ def json_default(obj: object) -> object:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return dataclasses.asdict(obj)
     if hasattr(obj, "isoformat"):
-        return obj.isoformat()  # type: ignore[attr-defined]
+        return obj.isoformat()
     if isinstance(obj, set | frozenset):
         return sorted(obj, key=str)
     return str(obj)  # Path, enums, anything else: its text

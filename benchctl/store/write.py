@@ -49,7 +49,7 @@ _OPEN_STORES: weakref.WeakSet[RunStore] = weakref.WeakSet()
 # numpy.float32, numpy.bool_) through the buffer protocol, as 8-byte BLOBs: make them numbers.
 for _t in (np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32, np.uint64,
            np.float16, np.float32, np.float64, np.bool_):
-    sqlite3.register_adapter(_t, lambda v: v.item())
+    sqlite3.register_adapter(_t, lambda v: v.item())  # type: ignore[attr-defined]
 
 
 @atexit.register
