@@ -15,6 +15,7 @@ References
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -91,13 +92,13 @@ def eudf(
             else:
                 xp = fx(state.x, k)
                 phi = (fx_jacobian(state.x, k) if fx_jacobian is not None
-                       else jacobian(lambda v, k=k: fx(v, k), state.x))
+                       else jacobian(functools.partial(_at_step, fx, k), state.x))
                 state = thornton_predict(state, phi, q, x_pred=xp)
         ok = np.isfinite(z[k])
         if ok.any():
             pred = hx(state.x, k)
             hj = (hx_jacobian(state.x, k) if hx_jacobian is not None
-                  else jacobian(lambda v, k=k: hx(v, k), state.x))[ok]
+                  else jacobian(functools.partial(_at_step, hx, k), state.x))[ok]
             innov[k, ok] = z[k, ok] - pred[ok]
             # linearised: z - h(x^-) = H (x - x^-)  ->  pseudo-measurement H x = z - h + H x^-
             state = measurement_update(state, hj, r[np.ix_(ok, ok)],
@@ -105,3 +106,8 @@ def eudf(
         xs[k] = state.x
         sd[k] = np.sqrt(np.einsum("ij,j,ij->i", state.U, state.d, state.U))
     return EUDFResult(x=xs, std=sd, innovations=innov)
+
+
+def _at_step(f: StepFn, k: int, x: Array) -> Array:
+    """``f(x, k)`` with the step bound first (for the finite-difference Jacobian)."""
+    return f(x, k)

@@ -31,7 +31,7 @@ def tria(a: NDArray[np.float64]) -> NDArray[np.float64]:
     n, m = a.shape
     if m < n:
         a = np.hstack([a, np.zeros((n, n - m))])
-    r = np.linalg.qr(a.T, mode="r")
+    r: NDArray[np.float64] = np.linalg.qr(a.T, mode="r")  # type: ignore[assignment]
     lo = r.T.copy()
     sign = np.where(np.diag(lo) < 0.0, -1.0, 1.0)
     return np.tril(lo * sign[None, :])
@@ -79,7 +79,7 @@ def solve_lower(low: NDArray[np.float64], b: NDArray[np.float64],
     :func:`numpy.linalg.solve` (LAPACK ``dgesv``; exact for a triangular matrix up to
     rounding): on the filters' small matrices scipy's ``solve_triangular`` (``dtrtrs`` in
     scipy's threaded OpenBLAS) was measured 100-1000 times slower on a loaded machine."""
-    return np.linalg.solve(low.T if trans else low, b)
+    return np.asarray(np.linalg.solve(low.T if trans else low, b), dtype=np.float64)
 
 
 def gain(pxz: NDArray[np.float64], sz: NDArray[np.float64]) -> NDArray[np.float64]:
