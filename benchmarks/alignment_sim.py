@@ -36,6 +36,8 @@ import argparse
 import os
 import sys
 import time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -54,7 +56,7 @@ def stats_ms(err_s: np.ndarray) -> tuple[float, float, float, float]:
             float(err_s.mean() * 1e3))
 
 
-def main(argv: list[str] | None = None) -> int:
+def _args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="acquisition length (s)")
     ap.add_argument("--warmup-s", type=float, default=5.0, help="excluded from the errors (s)")
@@ -70,7 +72,29 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.warmup_s >= args.seconds:
         ap.error("--warmup-s must be shorter than --seconds")
+    return args
 
+
+@dataclass
+class _Recording:
+    """What one acquisition gave (arrays per LoadCellSample) and the driver's counters."""
+
+    t_on: np.ndarray
+    board: np.ndarray
+    t_rx: np.ndarray
+    truth: np.ndarray
+    wrap_at: float
+    pairs: list[tuple[int, float]]
+    fit_online: Any
+    resets: int
+    stats: Any
+    overflow: int
+    errors: dict[str, Any]
+
+
+def _record(args: argparse.Namespace) -> _Recording | None:
+    """Run the in-process simulator and the real driver for ``args.seconds``; the load-cell
+    samples' online times, board ticks and receive times, and the truth (None: no sample)."""
     start_us = WRAP - round(args.wrap_after_s * 1e6)
     cfg = SimConfig.with_clock(
         drift_ppm=args.drift_ppm, start_us=start_us, latency_max_s=args.latency_ms * 1e-3,
@@ -97,8 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if sim.error is not None:
             raise RuntimeError(f"simulator failed: {sim.error!r}")
         if not lc:
-            print("no LoadCellSample received", file=sys.stderr)
-            return 1
+            return None
         t_on = np.array([r[0] for r in lc])
         board = np.array([r[1] for r in lc], dtype=np.int64)
         t_rx = np.array([r[2] for r in lc])
@@ -110,7 +133,20 @@ def main(argv: list[str] | None = None) -> int:
         resets = daq.sync.n_auto_resets
         stats = daq.stats
         overflow = sim.daq_port.overflow_drops
+    return _Recording(t_on, board, t_rx, truth, wrap_at, pairs, fit_online, resets, stats,
+                      overflow, errors)
 
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _args(argv)
+    rec = _record(args)
+    if rec is None:
+        print("no LoadCellSample received", file=sys.stderr)
+        return 1
+    t_on, board, t_rx, truth, wrap_at = rec.t_on, rec.board, rec.t_rx, rec.truth, rec.wrap_at
+    pairs, fit_online, resets, stats = rec.pairs, rec.fit_online, rec.resets, rec.stats
+    overflow, errors = rec.overflow, rec.errors
     pb = np.array([p[0] for p in pairs], dtype=np.int64)
     ph = np.array([p[1] for p in pairs])
     off_fit = fit_clock(pb, ph)
