@@ -55,7 +55,7 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 
 import serial
@@ -184,11 +184,10 @@ def acquisition_pass(
         try:
             daq.arm()
             armed = True
-            pulse_i = 0
-            daq.set_pulse(PULSES_US[pulse_i])
+            daq.set_pulse(PULSES_US[0])
             acq.start()
             clocks = thread_clocks("benchctl-")
-            hb_s, step_s = args.hb_ms * 1e-3, args.pwm_step_s
+            hb_s = args.hb_ms * 1e-3
             t_warm = time.monotonic() + args.warmup_s
             while time.monotonic() < t_warm:  # flush what queued up while opening
                 daq.heartbeat()
@@ -203,25 +202,8 @@ def acquisition_pass(
             cpu0, main0, t0 = process_cpu_s(), time.thread_time(), time.monotonic()
             readers0, threads0 = acq.reader_cpu_s(), read_clocks(clocks)
             if inject_drop > 0:
-                from hw_sim.faults import Fault
-
-                sim.bench.inject(
-                    Fault("drop", "daq", rate=inject_drop,
-                          duration_s=args.seconds - 2 * args.margin_s),
-                    delay_s=args.margin_s,
-                )
-            next_hb, next_step, t_end = t0 + hb_s, t0 + step_s, t0 + args.seconds
-            while (now := time.monotonic()) < t_end:
-                if now >= next_hb:
-                    daq.heartbeat()
-                    next_hb += hb_s
-                    if next_hb < now:  # we were late: do not send a burst
-                        next_hb = now + hb_s
-                if now >= next_step:
-                    pulse_i = (pulse_i + 1) % len(PULSES_US)
-                    daq.set_pulse(PULSES_US[pulse_i])
-                    next_step += step_s
-                take(acq.drain(timeout=min(0.01, max(next_hb - time.monotonic(), 0.0))))
+                _inject_drop(sim, args, inject_drop)
+            _drive_window(daq, acq, take, args, t0)
             wall = time.monotonic() - t0
             cpu = process_cpu_s() - cpu0
             main = time.thread_time() - main0
@@ -247,6 +229,36 @@ def acquisition_pass(
             res.sim_garbled = {k: v - sim0[1].get(k, 0) for k, v in sim1[1].items()}
             res.sim_overflow = {k: v - sim0[2].get(k, 0) for k, v in sim1[2].items()}
         return res
+
+
+def _inject_drop(sim: SimHandle, args: argparse.Namespace, rate: float) -> None:
+    """The in-process simulator drops DAQ sentences at ``rate`` inside the window (margins
+    of ``args.margin_s`` at both ends, so the drops are all counted)."""
+    from hw_sim.faults import Fault
+
+    assert sim.bench is not None  # in-process only
+    sim.bench.inject(Fault("drop", "daq", rate=rate, duration_s=args.seconds - 2 * args.margin_s),
+                     delay_s=args.margin_s)
+
+
+def _drive_window(daq: DaqBoard, acq: Acquisition, take: Callable[[list[Sample]], None],
+                  args: argparse.Namespace, t0: float) -> None:
+    """The measured window: a heartbeat every ``hb_ms`` (no burst after a late one), the
+    next pulse of :data:`PULSES_US` every ``pwm_step_s``, the queue drained between."""
+    hb_s, step_s = args.hb_ms * 1e-3, args.pwm_step_s
+    pulse_i = 0
+    next_hb, next_step, t_end = t0 + hb_s, t0 + step_s, t0 + args.seconds
+    while (now := time.monotonic()) < t_end:
+        if now >= next_hb:
+            daq.heartbeat()
+            next_hb += hb_s
+            if next_hb < now:  # we were late: do not send a burst
+                next_hb = now + hb_s
+        if now >= next_step:
+            pulse_i = (pulse_i + 1) % len(PULSES_US)
+            daq.set_pulse(PULSES_US[pulse_i])
+            next_step += step_s
+        take(acq.drain(timeout=min(0.01, max(next_hb - time.monotonic(), 0.0))))
 
 
 # ---- the naive reference -----------------------------------------------------------------
