@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +100,24 @@ def test_load_errors_name_the_file(tmp_path: Path) -> None:
         BenchCalibration.load(other)
     with pytest.raises(BenchctlError, match="scale must be finite and non-zero"):
         datasheet_cell(0.0, "N")
+
+
+@pytest.mark.parametrize(("cell", "field", "value", "match"), [
+    ("thrust", "offset_counts", math.nan, "thrust.offset_counts must be finite"),
+    ("torque", "offset_counts", math.inf, "torque.offset_counts must be finite"),
+    ("thrust", "offset_counts", 1e9, r"thrust.offset_counts must be finite and within the "
+                                     r"24-bit ADC's \+-8388608 counts, got 1000000000.0"),
+    ("thrust", "offset_counts", "12", "thrust.offset_counts must be a number"),
+    ("torque", "scale", math.nan, "torque.scale must be finite and non-zero"),
+])
+def test_a_calibration_file_with_a_non_finite_number_is_refused(
+        tmp_path: Path, cell: str, field: str, value: object, match: str) -> None:
+    """Every number of a calibration file finite and in range (issue 16): a NaN offset used
+    to load, made every converted reading NaN and left the thrust limit blind for a sweep.
+    (Python's json writes and reads the NaN and Infinity literals.)"""
+    doc = BenchCalibration.datasheet().to_dict()
+    doc[cell][field] = value
+    p = tmp_path / "cal.json"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(BenchctlError, match=f"cal.json: {match}"):
+        BenchCalibration.load(p)

@@ -1,5 +1,5 @@
 """SafetyMonitor on simulated time: limit qualification and latency, watchdogs, frozen
-converters, NaN readings, link and failsafe trips. No sleeps, no threads: every time is a
+converters, non-finite readings, link and failsafe trips. No sleeps, no threads: every time is a
 multiple of 1/1024 s, so each boundary is exact in binary floating point."""
 
 from __future__ import annotations
@@ -101,24 +101,31 @@ def test_magnitudes_and_signed_values() -> None:
     assert trip is not None and trip.quantity == "current_a" and trip.limit == -10.0
 
 
-def test_nan_readings_neither_trip_nor_end_an_excursion() -> None:
-    """40 A from t_on, NaN from t_on + 50 ms to t_on + 300 ms, then 40 A: the trip is at
-    the first finite reading (t_on + 300 ms, the hold having run through the NaNs), not a
-    hold after it; NaN alone for a second never trips; NaN then 10 A ends the excursion."""
+def test_a_non_finite_reading_of_a_limited_quantity_trips_at_once() -> None:
+    """Fail closed: 10 A, then one NaN (or +inf, -inf) current at t = 1 s against a max of
+    30 A held 0.125 s: the trip is at that very sample (no hold: the limit cannot be checked
+    on it), reason "nonfinite", naming the quantity and the source. A NaN of a quantity
+    without a limit (the voltage here) trips nothing."""
+    for bad in (math.nan, math.inf, -math.inf):
+        mon = SafetyMonitor(current_limit(0.125), 0.0)
+        stream = [pwr(k * DT, 10.0) for k in range(1024)] + [pwr(1.0, bad)]
+        stream += [pwr(1.0 + k * DT, 10.0) for k in range(1, 10)]
+        trip = first_trip(mon, stream)
+        assert trip is not None and trip.reason == "nonfinite" and trip.t == 1.0
+        assert trip.quantity == "current_a" and "daq" in trip.detail
+        assert trip.value is not None and not math.isfinite(trip.value)
     mon = SafetyMonitor(current_limit(0.125), 0.0)
-    t_on = 1.0
-    stream = [pwr(t_on + k * DT, 40.0 if k < 51 or k >= 307 else math.nan)
-              for k in range(400)]
-    assert first_trip(mon, stream[:307]) is None
-    assert math.isnan(mon.latest["current_a"])  # shown as it is
-    trip = mon.update([stream[307]])
-    assert trip is not None and trip.t == t_on + 307 * DT
+    assert first_trip(mon, [pwr(k * DT, 10.0, voltage=math.nan) for k in range(1024)]) is None
+    assert math.isnan(mon.latest["voltage_v"])  # shown as it is
 
-    assert first_trip(SafetyMonitor(current_limit(0.125), 0.0),
-                      [pwr(k * DT, math.nan) for k in range(1024)]) is None
+
+def test_a_nan_no_longer_hides_an_excursion() -> None:
+    """The defect this closes: 40 A against max 30 A, then NaNs. Before, the NaNs passed as
+    "within limits" or as no evidence and the run went on; now the first NaN trips."""
     mon = SafetyMonitor(current_limit(0.125), 0.0)
-    seq = [40.0] * 100 + [math.nan] * 10 + [10.0] + [40.0] * 100
-    assert first_trip(mon, [pwr(k * DT, a) for k, a in enumerate(seq)]) is None
+    seq = [40.0] * 50 + [math.nan] * 300
+    trip = first_trip(mon, [pwr(1.0 + k * DT, a) for k, a in enumerate(seq)])
+    assert trip is not None and trip.reason == "nonfinite" and trip.t == 1.0 + 50 * DT
 
 
 def watch(streams: tuple[str, ...], watchdog_s: float = 0.25,

@@ -25,6 +25,9 @@ import numpy as np
 from benchctl.errors import BenchctlError
 from models.atmosphere import G0
 
+#: A 24-bit signed ADC reads -2^23 .. 2^23 - 1 counts (bench-daq.md, the LC sentence).
+ADC_FULL_SCALE = 1 << 23
+
 
 def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
@@ -43,8 +46,16 @@ class CellCalibration:
     tare_date: str | None = None
 
     def __post_init__(self) -> None:
+        for name in ("scale", "offset_counts"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise BenchctlError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(self.scale) or self.scale == 0.0:
-            raise BenchctlError(f"calibration scale must be finite and non-zero, got {self.scale}")
+            raise BenchctlError(f"scale must be finite and non-zero, got {self.scale}")
+        # a NaN offset made every converted reading NaN, and the limits blind (issue 16)
+        if not (math.isfinite(self.offset_counts) and abs(self.offset_counts) <= ADC_FULL_SCALE):
+            raise BenchctlError(f"offset_counts must be finite and within the 24-bit ADC's "
+                                f"+-{ADC_FULL_SCALE} counts, got {self.offset_counts}")
 
     def apply(self, counts: float | np.ndarray) -> float | np.ndarray:
         """value = scale * (counts - offset)."""
@@ -127,11 +138,15 @@ class BenchCalibration:
 
     @classmethod
     def from_dict(cls, d: dict, source: str = "calibration") -> BenchCalibration:
-        try:
-            return cls(CellCalibration(**d["thrust"]), CellCalibration(**d["torque"]),
-                       d.get("provenance", ""))
-        except (KeyError, TypeError) as exc:
-            raise BenchctlError(f"{source}: not a benchctl calibration ({exc})") from None
+        cells = []
+        for cell in ("thrust", "torque"):
+            try:
+                cells.append(CellCalibration(**d[cell]))
+            except (KeyError, TypeError) as exc:
+                raise BenchctlError(f"{source}: not a benchctl calibration ({exc})") from None
+            except BenchctlError as exc:
+                raise BenchctlError(f"{source}: {cell}.{exc}") from None
+        return cls(cells[0], cells[1], d.get("provenance", ""))
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")

@@ -5,10 +5,11 @@ time t for which x has been outside the bounds continuously since t - h (h = 0 t
 first sample outside). The time is each sample's own stamp ``t`` (host monotonic s), so the
 qualification does not depend on when the host gets to look at the sample: the trip is at
 the first sample with t - t_out >= h, t_out the stamp of the first sample of the excursion.
-A sample back inside the bounds ends the excursion. A NaN reading is no evidence either way:
-it neither starts, continues to a trip, nor ends an excursion (the hold keeps counting from
-t_out, and the next finite reading outside trips at once if t - t_out >= h). Quantities and
-where they come from:
+A sample back inside the bounds ends the excursion. Safety fails closed: a non-finite
+reading (NaN, +-inf) of a quantity that has a limit trips at once (reason ``nonfinite``),
+since that limit cannot be checked on it (a NaN compares false with every bound, so it used
+to pass as "within limits"); a non-finite reading of an unlimited quantity is only shown.
+Quantities and where they come from:
 
 =====================  ========================================  ===================
 quantity               sample                                    compared
@@ -62,7 +63,8 @@ from benchctl.samples import (
 class Trip:
     """Why a run was stopped: the reason, the time (host monotonic s) and the values."""
 
-    reason: str  # limit | watchdog | stuck | link | failsafe | tunnel | interrupt | exception
+    reason: str  # limit | nonfinite | watchdog | stuck | link | failsafe | tunnel | interrupt
+    #            | exception
     t: float
     detail: str
     quantity: str | None = None
@@ -177,39 +179,59 @@ class SafetyMonitor:
             for key in (s.kind, f"{s.source}.{s.kind}"):
                 if key in seen and s.t > seen[key]:
                     seen[key] = s.t
-            if isinstance(s, LinkEvent) and not s.connected:
-                return Trip("link", s.t, f"{s.source} link lost: {s.detail}",
+            trip = self._events(s) or self._frozen(s) or self._limits(s)
+            if trip is not None:
+                return trip
+        return None
+
+    def _events(self, s: Sample) -> Trip | None:
+        """A lost link, or the board's failsafe while the output is armed."""
+        if isinstance(s, LinkEvent) and not s.connected:
+            return Trip("link", s.t, f"{s.source} link lost: {s.detail}",
+                        values=dict(self.latest))
+        if isinstance(s, BoardStatusSample) and s.failsafe and self.armed_expected:
+            return Trip("failsafe", s.t, "the DAQ board went to failsafe (host heartbeat "
+                        "timed out)", values=dict(self.latest))
+        return None
+
+    def _frozen(self, s: Sample) -> Trip | None:
+        """A raw converter code identical for ``stuck_s`` and at least 50 samples."""
+        for name, code in _raw_codes(s):
+            st = self._stuck.get(name)
+            if st is None:
+                st = self._stuck[name] = _Stuck()
+            held, n = st.same_for(s.t, code)
+            if held >= self.stuck_s and n >= 50:
+                return Trip("stuck", s.t, f"{name} frozen at {code:g} for {held:.3f} s "
+                            f"({n} identical samples)", quantity=name, value=float(code),
                             values=dict(self.latest))
-            if isinstance(s, BoardStatusSample) and s.failsafe and self.armed_expected:
-                return Trip("failsafe", s.t, "the DAQ board went to failsafe (host heartbeat "
-                            "timed out)", values=dict(self.latest))
-            for name, code in _raw_codes(s):
-                st = self._stuck.get(name)
-                if st is None:
-                    st = self._stuck[name] = _Stuck()
-                held, n = st.same_for(s.t, code)
-                if held >= self.stuck_s and n >= 50:
-                    return Trip("stuck", s.t, f"{name} frozen at {code:g} for {held:.3f} s "
-                                f"({n} identical samples)", quantity=name, value=float(code),
-                                values=dict(self.latest))
-            for name, x in _quantities(s):
-                self.latest[name] = x
-                if math.isnan(x):
-                    continue  # no evidence: an excursion neither ends nor trips on it
-                for q in self._by_quantity.get(name, ()):
-                    bound = q.bound_broken(x)
-                    if bound is None:
-                        q.since = None
-                        continue
-                    if q.since is None:
-                        q.since = s.t
-                    if s.t - q.since >= q.limit.hold_s:
-                        return Trip(
-                            "limit", s.t,
-                            f"{name} = {x:.4g} beyond {bound:.4g} for "
-                            f"{s.t - q.since:.3f} s (hold {q.limit.hold_s:g} s)",
-                            quantity=name, value=x, limit=bound, values=dict(self.latest),
-                        )
+        return None
+
+    def _limits(self, s: Sample) -> Trip | None:
+        """The limits on ``s``'s quantities: a non-finite reading of a limited quantity at
+        once, a finite one outside its bounds after the hold (module docstring)."""
+        for name, x in _quantities(s):
+            self.latest[name] = x
+            if not math.isfinite(x):
+                if name in self._by_quantity:
+                    return Trip("nonfinite", s.t, f"{name} = {x} from {s.source}: its "
+                                "limit cannot be checked on a non-finite reading",
+                                quantity=name, value=x, values=dict(self.latest))
+                continue
+            for q in self._by_quantity.get(name, ()):
+                bound = q.bound_broken(x)
+                if bound is None:
+                    q.since = None
+                    continue
+                if q.since is None:
+                    q.since = s.t
+                if s.t - q.since >= q.limit.hold_s:
+                    return Trip(
+                        "limit", s.t,
+                        f"{name} = {x:.4g} beyond {bound:.4g} for "
+                        f"{s.t - q.since:.3f} s (hold {q.limit.hold_s:g} s)",
+                        quantity=name, value=x, limit=bound, values=dict(self.latest),
+                    )
         return None
 
     def watchdog(self, now: float | None = None) -> Trip | None:
