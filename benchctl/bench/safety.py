@@ -215,7 +215,8 @@ class SafetyMonitor:
             if not math.isfinite(x):
                 if name in self._by_quantity:
                     return Trip("nonfinite", s.t, f"{name} = {x} from {s.source}: its "
-                                "limit cannot be checked on a non-finite reading",
+                                "limit cannot be checked on a non-finite reading (for a "
+                                f"sensor that does not measure it: [limits] {name} = false)",
                                 quantity=name, value=x, values=dict(self.latest))
                 continue
             for q in self._by_quantity.get(name, ()):
