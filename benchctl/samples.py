@@ -12,7 +12,6 @@ set point, as the steady-state averager makes it and the run store keeps it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -218,12 +217,6 @@ class SteadyPoint:
         if key not in _STEADY_FIELDS:
             raise KeyError(key)
         return getattr(self, key)
-
-    def replace(self, **changes: object) -> SteadyPoint:
-        """A copy with ``changes`` (:func:`dataclasses.replace`), e.g. the sweep's
-        ``step``, ``t_start``, ``t_end``, ``settle_s``, ``steady``,
-        ``airspeed_setpoint_m_s``."""
-        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
     def to_record(self) -> dict[str, float | int | bool | None]:
         """The point as one flat record in field order, the form the store writes: optional

@@ -4,6 +4,7 @@ times are multiples of 1/256 s, exact in binary floating point."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -175,7 +176,7 @@ def test_average_point_means_stds_and_the_airspeed_of_the_mean_pressure() -> Non
         p["j"]
     with pytest.raises(AttributeError):
         p.thrust_n = 1.0  # type: ignore[misc]
-    q = p.replace(step=4, steady=True)
+    q = dataclasses.replace(p, step=4, steady=True)
     assert (q.step, q.steady, q.thrust_n, p.step) == (4, True, p.thrust_n, None)
 
 

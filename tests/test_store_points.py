@@ -76,8 +76,9 @@ def golden_run(db: Path) -> list[bs.SteadyPoint]:
         for k in range(11):
             p = average_point(_dwell(k, 2.0 * k, 6000.0 + 300 * k, k != 10, k != 3),
                               1100 + 100 * k, D_GOLDEN)
-            p = p.replace(step=k, t_start=10.0 * k, t_end=10.0 * k + 1, settle_s=0.5 + k / 8,
-                          steady=k != 3, airspeed_setpoint_m_s=2.0 * k)
+            p = dataclasses.replace(p, step=k, t_start=10.0 * k, t_end=10.0 * k + 1,
+                                    settle_s=0.5 + k / 8, steady=k != 3,
+                                    airspeed_setpoint_m_s=2.0 * k)
             s.add_point(run, p)
             points.append(p)
         s.finish_run(run, "completed")
@@ -121,7 +122,8 @@ def test_steady_points_read_back_equal(rs: RunStore) -> None:
     from benchctl.bench.steady import average_point
 
     run = rs.start_run(META)
-    p = average_point(_dwell(1, 4.0, 6500.0, True, True), 1300, D_GOLDEN).replace(step=1)
+    p = dataclasses.replace(average_point(_dwell(1, 4.0, 6500.0, True, True), 1300, D_GOLDEN),
+                            step=1)
     bare = average_point(_dwell(2, 0.0, 6000.0, False, False), 1200, D_GOLDEN)
     rs.add_point(run, p)
     rs.add_point(run, bare)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from benchctl.bench.acquisition import Acquisition
 from benchctl.bench.devices.throttle import IDLE_US, throttle_of_pulse
@@ -275,9 +275,9 @@ class SweepController:
         settles.append(settle_s)
         self.progress.phase = "dwell"
         samples, t_start, t_end = self._collect(step.dwell_s)
-        point = average_point(samples, step.pulse_us, self.plan.prop_diameter_m).replace(
-            step=step.index, t_start=t_start, t_end=t_end,
-            settle_s=settle_s, steady=steady, airspeed_setpoint_m_s=step.airspeed_m_s)
+        point = replace(average_point(samples, step.pulse_us, self.plan.prop_diameter_m),
+                        step=step.index, t_start=t_start, t_end=t_end, settle_s=settle_s,
+                        steady=steady, airspeed_setpoint_m_s=step.airspeed_m_s)
         self.store.add_point(self.run_id, point)
         points.append(point)
         self.progress.points_done += 1

@@ -15,10 +15,11 @@ from models.propulsion import PropulsionModel
 
 
 def save(model: PropulsionModel, path: str | Path) -> None:
-    """Write ``model`` as the JSON model file (:meth:`PropulsionModel.to_json`, UTF-8)."""
-    Path(path).write_text(model.to_json(), encoding="utf-8")
+    """Write ``model`` as the JSON model file (:meth:`PropulsionModel.save`)."""
+    model.save(path)
 
 
 def load(path: str | Path) -> PropulsionModel:
-    """Read a JSON model file; ValueError naming the file (and the key) if malformed."""
-    return PropulsionModel.from_json(Path(path).read_text(encoding="utf-8"), source=str(path))
+    """Read a JSON model file (:meth:`PropulsionModel.load`); ValueError naming the file (and
+    the key) if malformed."""
+    return PropulsionModel.load(path)
