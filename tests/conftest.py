@@ -1,6 +1,6 @@
 """Shared fixtures: a simulated bench on real transports and drivers opened on it; the
-``realtime`` and ``refdata`` markers given by what a test uses
-(:func:`pytest_collection_modifyitems`)."""
+reference data sets (``benchctl.reference_data``); the ``realtime`` and ``refdata`` markers
+given by what a test uses (:func:`pytest_collection_modifyitems`)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from benchctl import reference_data
 from benchctl.bench.devices.base import Device
 from benchctl.bench.devices.daq import DaqBoard
 from benchctl.samples import Sample
@@ -30,8 +31,11 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 #: a test whose code (or a fixture's, or a module helper's it calls) holds one of these
-#: reads the real data / starts the simulator in real time
+#: reads reference data kept outside the project / starts the simulator in real time
 REFDATA_SIGNS = ("BENCHCTL_REFDATA",)
+#: fixtures giving a reference set kept outside the project (the carried sets' fixtures,
+#: ``uiuc_dir`` and ``rcbenchmark_dir``, read the packaged copy: no marker)
+REFDATA_FIXTURES = frozenset({"refdata", "tyto_dir", "enac_dir"})
 REALTIME_SIGNS = ("SimBench(", "make_sim(", '"--sim"', 'bc("demo"', '"sim", "bench"')
 #: fixtures that are real time by themselves (they start the simulator)
 REALTIME_FIXTURES = frozenset({"sim", "make_sim", "daq"})
@@ -69,15 +73,16 @@ def _code_of(item: pytest.Item) -> list[str]:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark ``refdata`` every test that uses the ``refdata`` fixture or reads
-    ``BENCHCTL_REFDATA`` itself (or through a fixture or helper of its module), and
+    """Mark ``refdata`` every test that reads reference data kept outside the project: it
+    uses the ``refdata``, ``tyto_dir`` or ``enac_dir`` fixture or reads ``BENCHCTL_REFDATA``
+    itself (or through a fixture or helper of its module); and
     ``realtime`` every test that starts the simulator (the ``sim``, ``make_sim``, ``daq``
     fixtures, ``SimBench(...)``, ``benchctl ... --sim``, ``benchctl demo``); modules that run
     sweeps also say ``pytestmark = pytest.mark.realtime``. Nothing is deselected."""
     for item in items:
         names = set(getattr(item, "fixturenames", ()))
         code = _code_of(item)
-        if "refdata" in names or any(s in c for c in code for s in REFDATA_SIGNS):
+        if names & REFDATA_FIXTURES or any(s in c for c in code for s in REFDATA_SIGNS):
             item.add_marker(pytest.mark.refdata)
         if names & REALTIME_FIXTURES or any(s in c for c in code for s in REALTIME_SIGNS):
             item.add_marker(pytest.mark.realtime)
@@ -85,14 +90,49 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 @pytest.fixture
 def refdata() -> Path:
-    """``BENCHCTL_REFDATA`` (shared/data); the test is skipped with a reason if unset."""
-    root = os.environ.get("BENCHCTL_REFDATA")
+    """The folder ``BENCHCTL_REFDATA`` names (e.g. ../shared/data, which ``make test`` sets),
+    holding the sets kept outside the project; the test is skipped with a reason if unset.
+    A test of one set uses that set's fixture below instead."""
+    root = os.environ.get(reference_data.ENV)
     if not root:
-        pytest.skip("BENCHCTL_REFDATA is not set (make test sets it to ../shared/data)")
+        pytest.skip(f"{reference_data.ENV} is not set (make test sets it to ../shared/data)")
     p = Path(root)
     if not p.is_dir():
-        pytest.skip(f"BENCHCTL_REFDATA={root} is not a directory")
+        pytest.skip(f"{reference_data.ENV}={root} is not a directory")
     return p
+
+
+def _refset(name: str) -> Path:
+    """``reference_data.path(name)``; a set kept outside the project and not under
+    ``BENCHCTL_REFDATA`` skips the test with the reason (the set, its licence, the fix)."""
+    try:
+        return reference_data.path(name)
+    except reference_data.ReferenceDataMissing as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture(scope="session")
+def uiuc_dir() -> Path:
+    """UIUC Propeller Data Site vol. 1 subset: the copy carried in the package."""
+    return _refset("uiuc-vol1")
+
+
+@pytest.fixture(scope="session")
+def rcbenchmark_dir() -> Path:
+    """The RCbenchmark 1585 PhotoFoil export (MIT): the copy carried in the package."""
+    return _refset("rcbenchmark-1585-photofoil")
+
+
+@pytest.fixture(scope="session")
+def tyto_dir() -> Path:
+    """The Tyto 16x5.4 step tests, kept outside the project: ``$BENCHCTL_REFDATA``."""
+    return _refset("tyto-16x5.4")
+
+
+@pytest.fixture(scope="session")
+def enac_dir() -> Path:
+    """The ENAC Paparazzi flight, kept outside the project: ``$BENCHCTL_REFDATA``."""
+    return _refset("enac-flight-a")
 
 
 FIRMWARE_DIR = Path(__file__).resolve().parent.parent / "firmware"

@@ -132,11 +132,11 @@ def test_help_lists_aero_and_info_still_works(files, capsys) -> None:
     assert [p["kind"] for p in info["segmentation"]["phases"]].count("glide") == 5
 
 
-def test_real_enac_flight_says_what_it_lacks(refdata: Path, files, capsys,
+def test_real_enac_flight_says_what_it_lacks(enac_dir: Path, files, capsys,
                                              tmp_path: Path) -> None:
     """The ENAC Paparazzi flight (no throttle or current: no glide can be told from a climb;
     no altitude or static pressure: no density) ends with the reasons, not numbers."""
-    log = refdata / "enac-flight-a" / "export_wind_est.csv"
+    log = enac_dir / "export_wind_est.csv"
     code, out, err = run(capsys, log, "--aircraft", files["aircraft"], "-o",
                          tmp_path / "x.json")
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1

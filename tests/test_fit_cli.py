@@ -11,8 +11,8 @@ from models.propulsion import PropulsionModel
 from tests.test_cli import bc, one_line_error
 
 
-def test_fit_uiuc_writes_the_model_and_plot(refdata: Path, tmp_path: Path) -> None:
-    files = sorted(str(p) for p in (refdata / "uiuc-vol1").glob("apce_10x7_*.txt"))
+def test_fit_uiuc_writes_the_model_and_plot(uiuc_dir: Path, tmp_path: Path) -> None:
+    files = sorted(str(p) for p in uiuc_dir.glob("apce_10x7_*.txt"))
     out, png = tmp_path / "m.json", tmp_path / "eta.png"
     r = bc("fit", *files, "-o", str(out), "--plot", str(png), "--json")
     assert r.returncode == 0, r.stderr
@@ -67,12 +67,12 @@ def test_bad_fit_inputs(tmp_path: Path) -> None:
     one_line_error(bc("fit", str(csv), "--diameter-m", "-1"), "--diameter-m must be > 0")
 
 
-def test_static_thrust_stand_gives_a_static_model_with_the_motor(refdata: Path,
+def test_static_thrust_stand_gives_a_static_model_with_the_motor(tyto_dir: Path,
                                                                  tmp_path: Path) -> None:
     """Tyto step test (J = 0): CT0, CP0 against rpm, the motor constants, and a model that
     refuses J > 0. CT0 = T / (rho n^2 D^4) at the middle step checked by hand from the file:
     row 11 has 3.3567 kgf at 3393 rpm -> 32.918 N / (1.225 * 56.55^2 * 0.4064^4) = 0.0613."""
-    f = refdata / "tyto-16x5.4" / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
+    f = tyto_dir / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
     out = tmp_path / "static.json"
     r = bc("fit", str(f), "--diameter-m", "0.4064", "--rho", "1.225", "-o", str(out))
     assert r.returncode == 0, r.stderr
@@ -109,10 +109,10 @@ def test_thrust_only_data_give_a_thrust_model_and_say_what_is_missing(tmp_path: 
     assert (tmp_path / "t.png").stat().st_size > 10_000
 
 
-def test_compare_reports_each_source_against_the_model(refdata: Path, tmp_path: Path) -> None:
+def test_compare_reports_each_source_against_the_model(uiuc_dir: Path, tmp_path: Path) -> None:
     """The APC 10x7 model reproduces its own UIUC points (RMSE of the fit) and misses the
     11x7's (another prop, about 20x worse)."""
-    uiuc = refdata / "uiuc-vol1"
+    uiuc = uiuc_dir
     own = sorted(str(p) for p in uiuc.glob("apce_10x7_pg*.txt"))
     other = sorted(str(p) for p in uiuc.glob("apce_11x7_kt*.txt"))
     model = tmp_path / "m.json"

@@ -290,13 +290,13 @@ def test_a_bad_compare_model_names_the_file(tmp_path: Path, capsys,
             "none.json: no such propulsion model file")
 
 
-def test_screen_keeps_real_uiuc_data_quiet(refdata: Path) -> None:
+def test_screen_keeps_real_uiuc_data_quiet(uiuc_dir: Path) -> None:
     """The UIUC APC 10x7 sweeps (Brandt & Selig, UIUC Propeller Data Site) give no warning
     and no outlier: only their windmilling rows (CT <= 0.01) are dropped."""
     from benchctl.io.fit_inputs import load_sources
     from estimation.propulsion import fit_propulsion
 
-    (src,) = load_sources([str(p) for p in (refdata / "uiuc-vol1").glob("apce_10x7_pg*.txt")])
+    (src,) = load_sources([str(p) for p in uiuc_dir.glob("apce_10x7_pg*.txt")])
     assert src.ledger is not None
     ledger = src.ledger
     assert screen(src.table, ledger, 0.01) == []
@@ -318,11 +318,11 @@ def test_screen_refuses_an_infinite_coefficient_and_warns_of_negative_j() -> Non
             [f"t row {k}" for k in range(20)]), 0.01)
 
 
-def test_a_thrust_stand_files_dropped_rows_are_in_the_model(refdata: Path, tmp_path: Path,
+def test_a_thrust_stand_files_dropped_rows_are_in_the_model(tyto_dir: Path, tmp_path: Path,
                                                             capsys) -> None:
     """The Tyto step test's idle first row (rpm < 100, line 2 of the file) is counted in the
     model file with the rows of the table: 1 of 20."""
-    f = refdata / "tyto-16x5.4" / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
+    f = tyto_dir / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
     out = tmp_path / "m.json"
     code, stdout, err = fit(capsys, f, "--diameter-m", "0.4064", "--rho", "1.225", "-o", out)
     assert code == 0, err

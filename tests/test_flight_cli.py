@@ -98,10 +98,10 @@ def test_missing_file_and_unusable_log(tmp_path: Path, capsys: pytest.CaptureFix
     assert "attitude-only.csv" in err and "needs airspeed_m_s or vn and ve" in err
 
 
-def test_enac_flight(refdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_enac_flight(enac_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The ENAC Paparazzi flight (ENAC UAV lab, enacuavlab/UKF_Wind_Estimation):
     PROVENANCE.md gives airspeed > 8 m/s for t = 287-636 s, 20 Hz rows, GPS at ~4.7 Hz."""
-    log = refdata / "enac-flight-a" / "export_wind_est.csv"
+    log = enac_dir / "export_wind_est.csv"
     png = tmp_path / "enac.png"
     code, out, err = run(capsys, str(log), "--json", "--plot", str(png))
     assert code == 0, err

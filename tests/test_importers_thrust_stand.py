@@ -1,9 +1,11 @@
 """Tests for the RCbenchmark / Tyto thrust-stand CSV importer.
 
-Real exports are read from ``$BENCHCTL_REFDATA`` (``shared/data``): the RCbenchmark Series
-1585 step test from ``ellandetang/PhotoFoil`` (MIT) and the Tyto Robotics public-database
-step tests of the T-Motor 16x5.4 prop as kept in ``brightonsmith/Motor-Propeller-Matching``
-(see each folder's PROVENANCE.md). Those tests skip when the variable is unset.
+Real exports: the RCbenchmark Series 1585 step test from ``ellandetang/PhotoFoil`` (MIT),
+carried in the package (``benchctl/data/reference/rcbenchmark-1585-photofoil``), and the Tyto
+Robotics public-database step tests of the T-Motor 16x5.4 prop as kept in
+``brightonsmith/Motor-Propeller-Matching``, not in the project (no licence to redistribute),
+read from ``$BENCHCTL_REFDATA/tyto-16x5.4`` (see each folder's PROVENANCE.md). The Tyto tests
+skip where the variable does not hold it.
 """
 
 from __future__ import annotations
@@ -25,9 +27,8 @@ from benchctl.io.thrust_stand import (
 )
 from models.propulsion import coefficients
 
-RCB = "rcbenchmark-1585-photofoil/StepsTestV2_2022-01-18_153833.csv"
-TYTO_DIR = "tyto-16x5.4"
-TYTO_KDE = f"{TYTO_DIR}/KDE_4012XF-400_with_T-Motor_P16x54_-_Rick.csv"
+RCB = "StepsTestV2_2022-01-18_153833.csv"  # in rcbenchmark-1585-photofoil/
+TYTO_KDE = "KDE_4012XF-400_with_T-Motor_P16x54_-_Rick.csv"  # in tyto-16x5.4/
 
 
 def _write(tmp_path: Path, header: list[str], rows: list[list[object]], *, name: str = "t.csv",
@@ -73,8 +74,8 @@ def test_parse_header_bom_and_spacing() -> None:
 # ---------------------------------------------------------------- real files
 
 
-def test_rcbenchmark_real_file_spot_values(refdata: Path) -> None:
-    imp = read_thrust_stand_csv(refdata / RCB)
+def test_rcbenchmark_real_file_spot_values(rcbenchmark_dir: Path) -> None:
+    imp = read_thrust_stand_csv(rcbenchmark_dir / RCB)
     assert isinstance(imp, StandImport)
     assert imp.format == "rcbenchmark" and imp.source == Path(RCB).name
     assert list(imp.points.columns) == COLUMNS and imp.missing == ()
@@ -100,9 +101,9 @@ def test_rcbenchmark_real_file_spot_values(refdata: Path) -> None:
     assert (imp.points.torque_nm > 0).all() and (imp.points.thrust_n > 0).all()
 
 
-def test_rcbenchmark_coefficients(refdata: Path) -> None:
+def test_rcbenchmark_coefficients(rcbenchmark_dir: Path) -> None:
     # PROVENANCE: D = 0.2032 m (8 in), rho = 1.1648 kg/m^3 -> CT0 about 0.11, CP0 about 0.06.
-    p = read_thrust_stand_csv(refdata / RCB).points
+    p = read_thrust_stand_csv(rcbenchmark_dir / RCB).points
     c = coefficients(p.airspeed_m_s, 1.1648, p.rpm, p.thrust_n, p.torque_nm, 0.2032,
                      p.voltage_v, p.current_a)
     top = int(np.argmax(p.pwm_us.to_numpy()))
@@ -112,8 +113,8 @@ def test_rcbenchmark_coefficients(refdata: Path) -> None:
     assert np.all(np.isfinite(c.eta_motor_esc)) and np.all(c.eta_motor_esc < 1.0)
 
 
-def test_tyto_real_file_spot_values(refdata: Path) -> None:
-    imp = read_thrust_stand_csv(refdata / TYTO_KDE)
+def test_tyto_real_file_spot_values(tyto_dir: Path) -> None:
+    imp = read_thrust_stand_csv(tyto_dir / TYTO_KDE)
     assert imp.format == "tyto" and imp.missing == ()
     # 21 data rows: line 2 idle (1000 us, 0 rpm) dropped -> 20 steps
     assert imp.dropped_rows == 1 and len(imp.points) == 20
@@ -128,17 +129,17 @@ def test_tyto_real_file_spot_values(refdata: Path) -> None:
     assert not any("flipped" in n for n in imp.notes)
 
 
-def _tyto_files(refdata: Path, dual: bool) -> list[Path]:
-    files = sorted((refdata / TYTO_DIR).glob("*.csv"))
+def _tyto_files(tyto_dir: Path, dual: bool) -> list[Path]:
+    files = sorted(tyto_dir.glob("*.csv"))
     return [f for f in files if ("DUAL" in f.name) == dual]
 
 
-def test_tyto_single_prop_coefficients(refdata: Path) -> None:
+def test_tyto_single_prop_coefficients(tyto_dir: Path) -> None:
     # PROVENANCE: D = 16 in = 0.4064 m, rho = 1.225 -> CT0 about 0.061-0.070, CP0 about
     # 0.020-0.022. At each file's highest-throttle row we find CT0 0.065-0.075 and CP0
     # 0.0204-0.0226 (e.g. KDE 4012XF-400: 31.489 N / (1.225 (6942/60)^2 0.4064^4) = 0.0704),
     # so the bounds below are that "about" range widened by ~0.005 / 0.001.
-    files = _tyto_files(refdata, dual=False)
+    files = _tyto_files(tyto_dir, dual=False)
     assert len(files) == 13
     ct0, cp0 = [], []
     for f in files:
@@ -152,9 +153,9 @@ def test_tyto_single_prop_coefficients(refdata: Path) -> None:
     assert max(ct0) / min(ct0) < 1.2  # consistent across the motors
 
 
-def test_tyto_dual_files_are_not_single_prop(refdata: Path) -> None:
+def test_tyto_dual_files_are_not_single_prop(tyto_dir: Path) -> None:
     # the coaxial pair gives about 1.5x the single-prop CT on one diameter: must not be mixed
-    for f in _tyto_files(refdata, dual=True):
+    for f in _tyto_files(tyto_dir, dual=True):
         p = read_thrust_stand_csv(f).points
         c = coefficients(p.airspeed_m_s, 1.225, p.rpm, p.thrust_n, p.torque_nm, 0.4064)
         assert c.ct[int(np.argmax(p.pwm_us.to_numpy()))] > 0.09

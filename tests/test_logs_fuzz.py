@@ -119,9 +119,9 @@ def test_damaged_dataflash_reads_or_fails_in_one_line(tmp_path: Path, kind: str,
 @given(st.sampled_from(["bitflip", "truncate", "zero", "duplicate", "splice"]),
        st.integers(0, 2**32 - 1))
 def test_damaged_real_paparazzi_export_reads_or_fails_in_one_line(
-        tmp_path: Path, refdata: Path, kind: str, seed: int) -> None:
+        tmp_path: Path, enac_dir: Path, kind: str, seed: int) -> None:
     """The real ENAC export (3 MB), damaged."""
-    src = (refdata / "enac-flight-a" / "export_wind_est.csv").read_bytes()
+    src = (enac_dir / "export_wind_est.csv").read_bytes()
     path = tmp_path / "damaged.csv"
     path.write_bytes(soak.mutate(src, kind, "paparazzi", np.random.default_rng(seed)))
     out = read_checked(path)

@@ -1,12 +1,12 @@
 """The Paparazzi CSV export reader: the ENAC flight (reference data) and synthetic exports.
 
 ENAC data: enacuavlab/UKF_Wind_Estimation, a Paparazzi fixed-wing flight near Toulouse
-(see ../shared/data/enac-flight-a/PROVENANCE.md).
+(see its PROVENANCE.md; not in the project, no licence: read from
+``$BENCHCTL_REFDATA/enac-flight-a``, e.g. ../shared/data).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -18,20 +18,18 @@ from hypothesis import strategies as st
 from estimation import logs
 from estimation.logs import LogError
 
-ENAC = "enac-flight-a/export_wind_est.csv"
+ENAC = "export_wind_est.csv"  # in enac-flight-a/
 GPS_RAW = ["GPS_lat(deg)", "GPS_long(deg)", "GPS:climb", "GPS:speed", "GPS:course"]
 EARTH_RADIUS_M = 6_371_000.0  # mean radius; enough for a 2 km flight
 
 
 @pytest.fixture(scope="module")
-def enac() -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The ENAC export read once per module (the conftest ``refdata`` fixture is per test)."""
-    root = os.environ.get("BENCHCTL_REFDATA")
-    if not root:
-        pytest.skip("BENCHCTL_REFDATA is not set (make test sets it to ../shared/data)")
-    if not (Path(root) / ENAC).is_file():
-        pytest.skip(f"BENCHCTL_REFDATA={root} has no {ENAC}")
-    path = Path(root) / ENAC
+def enac(enac_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The ENAC export read once per module (skipped with the reason where
+    ``BENCHCTL_REFDATA`` does not hold it: conftest's ``enac_dir``)."""
+    path = enac_dir / ENAC
+    if not path.is_file():
+        pytest.skip(f"{enac_dir} has no {ENAC}")
     return logs.read(path), pd.read_csv(path, sep="\t")
 
 

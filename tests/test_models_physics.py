@@ -1,13 +1,12 @@
 """Physics checks of the ``models`` package against published reference values.
 
-Reference data for the propeller fit is read from ``$BENCHCTL_REFDATA/uiuc-vol1``
-(e.g. ``BENCHCTL_REFDATA=/work/shared/data``); those tests are skipped when it is unset.
+Reference data for the propeller fit is the UIUC vol. 1 subset carried in the package
+(``benchctl/data/reference/uiuc-vol1``, conftest's ``uiuc_dir``).
 """
 
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -99,15 +98,8 @@ def test_airspeed_from_dynamic_pressure() -> None:
     np.testing.assert_allclose(v, [20.0, 0.0, 0.0])
 
 
-def _uiuc_dir() -> Path:
-    root = os.environ.get("BENCHCTL_REFDATA")
-    if not root:
-        pytest.skip("BENCHCTL_REFDATA is not set (point it at the dir containing uiuc-vol1/)")
-    return Path(root) / "uiuc-vol1"
-
-
-def test_apce_10x7_fit_reproduces_uiuc_5000rpm_data() -> None:
-    d = _uiuc_dir()
+def test_apce_10x7_fit_reproduces_uiuc_5000rpm_data(uiuc_dir: Path) -> None:
+    d = uiuc_dir
     files = sorted(d.glob("apce_10x7_pg08*_50*.txt"))
     assert len(files) == 2, f"expected the two ~5000 rpm UIUC runs in {d}, found {files}"
     fwd = np.vstack([np.loadtxt(f, skiprows=1) for f in files])

@@ -84,8 +84,8 @@ def test_bounds_from_the_covariances_are_consistent_on_the_simulator(runs) -> No
 
 
 @pytest.fixture
-def u7(refdata: Path, tmp_path: Path) -> tuple[PropulsionModel, pd.DataFrame]:
-    src = refdata / "tyto-16x5.4" / U7
+def u7(tyto_dir: Path, tmp_path: Path) -> tuple[PropulsionModel, pd.DataFrame]:
+    src = tyto_dir / U7
     out = tmp_path / "u7.json"
     assert main(["fit", str(src), "--diameter-m", "0.4064", "--rho", "1.2",
                  "-o", str(out)]) == 0

@@ -89,11 +89,11 @@ def test_motor_fit_bad_inputs() -> None:
         EscAssumption(efficiency=1.5)
 
 
-def test_motor_constants_of_a_real_280_kv_motor(refdata: Path) -> None:
+def test_motor_constants_of_a_real_280_kv_motor(tyto_dir: Path) -> None:
     """Tyto step test of a T-Motor U7 280 kV (catalogue Kv 280 rpm/V): the fitted Kv is
     within 2 of its standard errors of the catalogue value, and the two motor equations
     agree to 15 %."""
-    f = refdata / "tyto-16x5.4" / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
+    f = tyto_dir / "T-Motor_U7_280kV_with_T-Motor_P16x54_-_Alex_Cresswell.csv"
     (src,) = load_sources([str(f)], 0.4064, 1.225)
     pts = src.points
     mf = fit_motor(pts.voltage_v, pts.current_a, pts.rpm, pts.torque_nm, pts.pwm_us)

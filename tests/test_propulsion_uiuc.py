@@ -1,14 +1,13 @@
 """models.propulsion and the UIUC importer, checked against hand values, synthetic data and
 the UIUC Propeller Database vol. 1 (J.B. Brandt, R.W. Deters, G.K. Ananda, O.D. Dantsker,
 M.S. Selig, "UIUC Propeller Database, Vols 1-4", University of Illinois at Urbana-Champaign),
-read from ``$BENCHCTL_REFDATA/uiuc-vol1``; those tests skip when the variable is unset.
+carried in the package (``benchctl/data/reference/uiuc-vol1``, conftest's ``uiuc_dir``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -25,17 +24,6 @@ UIUC_PROPS = [
     "apcsf_10x7", "apcsf_9x4.7", "da4002_5x3.75", "gwssf_9x4.7",
 ]
 CT_MIN = 0.01
-
-
-@pytest.fixture
-def uiuc_dir() -> Path:
-    root = os.environ.get("BENCHCTL_REFDATA")
-    if not root:
-        pytest.skip("BENCHCTL_REFDATA is not set (make test sets it to ../shared/data)")
-    d = Path(root) / "uiuc-vol1"
-    if not d.is_dir():
-        pytest.skip(f"{d} is not a directory")
-    return d
 
 
 def _rmse(a: object, b: object) -> float:

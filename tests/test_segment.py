@@ -298,10 +298,10 @@ def test_fast_car_ride_is_not_a_flight(log: pd.DataFrame) -> None:
     assert len(segment(car, SegmentOptions(airborne_min_height_m=0.0)).airborne) == 1
 
 
-def test_enac_flight_airborne(refdata) -> None:
+def test_enac_flight_airborne(enac_dir) -> None:
     """The real ENAC Paparazzi flight (cite: ENAC UAV lab, enacuavlab/UKF_Wind_Estimation):
     PROVENANCE.md gives airspeed > 8 m/s for t = 287-636 s."""
-    seg = segment(logs.read(refdata / "enac-flight-a" / "export_wind_est.csv"))
+    seg = segment(logs.read(enac_dir / "export_wind_est.csv"))
     (air,) = seg.airborne
     assert air.t_start_s == pytest.approx(287.0, abs=3.0)
     assert air.t_end_s == pytest.approx(636.0, abs=3.0)

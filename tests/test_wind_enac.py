@@ -1,4 +1,4 @@
-"""Wind on the real ENAC flight (shared/data/enac-flight-a, Paparazzi, ENAC UAV lab: see its
+"""Wind on the real ENAC flight ($BENCHCTL_REFDATA/enac-flight-a, Paparazzi, ENAC UAV lab: see its
 PROVENANCE.md). There is no truth, so the estimate is judged by how well the estimated wind
 and airspeed scale close the wind triangle over the airborne segment."""
 
@@ -24,8 +24,8 @@ NO_VANE = {
 
 
 @pytest.fixture
-def enac(refdata):
-    path = refdata / "enac-flight-a" / "export_wind_est.csv"
+def enac(enac_dir):
+    path = enac_dir / "export_wind_est.csv"
     if not path.is_file():
         pytest.skip(f"{path} is missing")
     log = read(path)
@@ -80,12 +80,12 @@ def test_enac_wind_closes_the_triangle_within_1_2_m_s(enac):
 
 
 def test_enac_filter_agrees_with_the_turn_reference_better_than_the_onboard_estimator(enac,
-                                                                                       refdata):
+                                                                                       enac_dir):
     """Against the airspeed-free reference (GPS velocity circles; 2 of the 9 full turns are
     steady enough, 9 when the airspeed screening is dropped): the smoothed SR-UKF differs by
     1.92 m/s RMS (2.00 over all 9), the onboard Paparazzi estimator by 3.11 (3.04)."""
     log, _ = enac
-    path = refdata / "enac-flight-a" / "export_wind_est.csv"
+    path = enac_dir / "export_wind_est.csv"
     t_on, w_on = wind.onboard_paparazzi_wind(path)
     est = wind.estimate(log, smooth=True, **NO_VANE)
     for relax in ({}, {"max_airspeed_cv": np.inf, "max_fit_rms_m_s": np.inf}):

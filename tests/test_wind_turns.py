@@ -26,7 +26,7 @@ SIM_TIMEOUT_S = 600
 machine) are built by the first test that uses them; pytest's 120 s default is too tight on a
 loaded runner."""
 OFFSET_RAD = math.radians(5.0)
-ENAC = "enac-flight-a/export_wind_est.csv"
+ENAC = "export_wind_est.csv"  # in enac-flight-a/
 TRIANGLE_WIND = (-0.15, 1.93)
 """The constant-wind triangle fit of the ENAC flight (an earlier review: |v_gps - W| =
 k pitot over the airborne part; recomputed here with the circle-fit code: N -0.16, E +1.96,
@@ -354,14 +354,14 @@ def test_duration_and_fix_count_screening(calm):
 
 # --------------------------------------------------------------------------- the ENAC flight
 
-def test_enac_flight(refdata):
+def test_enac_flight(enac_dir):
     """The ENAC Paparazzi flight (about 347 s airborne, circuits and circles with 7-19 %
     airspeed variation in the turns): 9 full turns of 20-43 s, 2 steady enough by the
     defaults. Its airspeed varies with the course: for 6 of the 9 turns the pitot's first
     harmonic predicts the centre 1.1-1.5 m/s south, and the constant-airspeed centres' median
     is 1.1 m/s from the constant-wind fit. The centres' sigmas (0.5-1.5 m/s) carry that; the
     pitot-shape correction (``wind - airspeed_shift``) brings the median back to the fit."""
-    path = refdata / ENAC
+    path = enac_dir / ENAC
     if not path.is_file():
         pytest.skip(f"{path} is missing")
     log = logs.read(path)
