@@ -22,7 +22,8 @@ demo: $(STAMP)
 firmware:
 	$(MAKE) -C firmware
 
-## test: the whole test suite (real-data tests read BENCHCTL_REFDATA, default ../shared/data);
+## test: the whole test suite (the UIUC and RCbenchmark tests read the copies in
+## benchctl/data/reference; the Tyto and ENAC ones BENCHCTL_REFDATA, default ../shared/data);
 ## the firmware is built first where avr-gcc is installed (its tests skip without it, outside CI)
 test: $(STAMP)
 	@if command -v avr-gcc >/dev/null 2>&1; then $(MAKE) -C firmware; \

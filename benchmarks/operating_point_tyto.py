@@ -1,22 +1,23 @@
 """The operating point of each fitted Tyto drive against its own logged steps.
 
-For every step-test export in ``../shared/data/tyto-16x5.4`` (Tyto Robotics, 16x5.4 prop, see
-its PROVENANCE.md): ``benchctl fit`` (D = 0.4064 m, rho = 1.2 kg/m^3: the exports carry
-neither), then :func:`models.operating_point.operating_point` at every logged step from its
-throttle pulse and logged bus voltage (static: V = 0). Printed per file: the steps inside the
-fitted range, the median relative error of rpm, bus current and thrust, and the fraction
-within 2 sigma (with the lack-of-fit terms, the default, and without them). In-sample: the
-fit saw these steps, so this checks the solve and its bounds, not the fit's generality (the
+For every step-test export in ``$BENCHCTL_REFDATA/tyto-16x5.4`` (Tyto Robotics, 16x5.4 prop,
+see its PROVENANCE.md; not in the project, no licence to redistribute: by default the folder
+``BENCHCTL_REFDATA`` names, else ``../shared/data``): ``benchctl fit`` (D = 0.4064 m,
+rho = 1.2 kg/m^3: the exports carry neither), then
+:func:`models.operating_point.operating_point` at every logged step from its throttle pulse
+and logged bus voltage (static: V = 0). Printed per file: the steps inside the fitted range,
+the median relative error of rpm, bus current and thrust, and the fraction within 2 sigma
+(with the lack-of-fit terms, the default, and without them). In-sample: the fit saw these
+steps, so this checks the solve and its bounds, not the fit's generality (the
 simulator test in tests/test_operating_point.py predicts points the fit never saw).
 
-    python benchmarks/operating_point_tyto.py [--data ../shared/data/tyto-16x5.4]
+    python benchmarks/operating_point_tyto.py [--data $BENCHCTL_REFDATA/tyto-16x5.4]
 """
 
 from __future__ import annotations
 
 import argparse
 import io
-import os
 import sys
 from contextlib import redirect_stdout
 from pathlib import Path
@@ -26,6 +27,7 @@ import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchctl import reference_data
 from benchctl.cli.fit import fit_sources
 from benchctl.io.fit_inputs import load_sources
 from models.operating_point import operating_point
@@ -63,13 +65,25 @@ def one(path: Path) -> str:
     return f"{name:44s} {ok.sum():2d}/{ok.size:2d}  " + "  ".join(cells)
 
 
+def default_data(name: str) -> Path:
+    """``reference_data.path(name)``, else the shared data next to the repository; exits
+    with the reason (the set, its licence, ``BENCHCTL_REFDATA``) where neither holds it."""
+    try:
+        return reference_data.path(name)
+    except reference_data.ReferenceDataMissing as exc:
+        shared = Path(__file__).resolve().parents[2] / "shared" / "data" / name
+        if shared.is_dir():
+            return shared
+        sys.exit(str(exc))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    root = os.environ.get("BENCHCTL_REFDATA") or Path(__file__).resolve().parents[2] / "shared" \
-        / "data"
-    ap.add_argument("--data", default=str(Path(root) / "tyto-16x5.4"),
-                    help="the Tyto folder (BENCHCTL_REFDATA/tyto-16x5.4)")
+    ap.add_argument("--data", help="the Tyto folder (default: $BENCHCTL_REFDATA/tyto-16x5.4, "
+                                   "else ../shared/data/tyto-16x5.4)")
     a = ap.parse_args()
+    if a.data is None:
+        a.data = default_data("tyto-16x5.4")
     files = sorted(Path(a.data).glob("*.csv"))
     if not files:
         sys.exit(f"{a.data}: no CSV files")

@@ -11,7 +11,9 @@ the reference's alone). ``--all`` keeps every turn whatever its airspeed variati
 RMS (the screening is then only the fix count, duration and coverage).
 
 Usage: ``python benchmarks/wind_turns.py [PATH] [--all] [--gps-latency-s 0]``; PATH defaults
-to ``../shared/data/enac-flight-a/export_wind_est.csv`` relative to the repository.
+to the ENAC flight, ``$BENCHCTL_REFDATA/enac-flight-a/export_wind_est.csv``, else
+``../shared/data/enac-flight-a/export_wind_est.csv`` relative to the repository (the set is
+not in the project: no licence to redistribute).
 """
 
 from __future__ import annotations
@@ -23,10 +25,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchctl import reference_data
 from estimation import logs, wind
 
-DEFAULT_PATH = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-                / "enac-flight-a" / "export_wind_est.csv")
+SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+ENAC_FILE = "export_wind_est.csv"
 TABLE = ["t_start_s", "duration_s", "n_fixes", "direction", "wind_n", "wind_e", "wind_n_std",
          "wind_e_std", "airspeed_shift_n", "airspeed_shift_e", "fit_rms_m_s", "airspeed_cv",
          "pitot_scale", "heading_offset_rad", "reasons"]
@@ -54,15 +57,30 @@ def estimates(path: Path, log: pd.DataFrame, latency: float
     return out
 
 
+def default_path() -> Path:
+    """The ENAC export: ``reference_data.path("enac-flight-a")``, else the shared data next
+    to the repository; exits with the reason (the set, its licence, ``BENCHCTL_REFDATA``)
+    where neither holds it."""
+    try:
+        return reference_data.path("enac-flight-a") / ENAC_FILE
+    except reference_data.ReferenceDataMissing as exc:
+        if (SHARED / "enac-flight-a").is_dir():
+            return SHARED / "enac-flight-a" / ENAC_FILE
+        sys.exit(str(exc))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("path", nargs="?", type=Path, default=DEFAULT_PATH,
-                    help="Paparazzi export (default: the ENAC flight in ../shared/data)")
+    ap.add_argument("path", nargs="?", type=Path,
+                    help="Paparazzi export (default: the ENAC flight in $BENCHCTL_REFDATA, "
+                         "else ../shared/data)")
     ap.add_argument("--all", action="store_true",
                     help="keep turns whatever their airspeed CV and fit RMS")
     ap.add_argument("--gps-latency-s", type=float, default=0.0,
                     help="GPS velocity latency, s (yaw and pitot are taken that much earlier)")
     args = ap.parse_args(argv)
+    if args.path is None:
+        args.path = default_path()
     try:
         log = logs.read(args.path)
     except logs.LogError as exc:

@@ -35,7 +35,8 @@ STEADY_COLUMNS = ("airspeed_m_s", "rho_kg_m3", "rpm", "thrust_n", "torque_nm")
 _FIELDS = tuple(f.name for f in fields(SteadyPoint))
 DIAMETER_MIN_M = 0.025
 """A diameter below 1 in (25 mm) is unusual: a fifth of the smallest prop in the reference
-data (UIUC vol 1 subset in shared/data: 5-14 in, 0.127-0.356 m; Tyto: 16 in, 0.406 m)."""
+data (UIUC vol 1 subset carried in benchctl/data/reference/uiuc-vol1: 5-14 in,
+0.127-0.356 m; Tyto, $BENCHCTL_REFDATA/tyto-16x5.4: 16 in, 0.406 m)."""
 DIAMETER_MAX_M = 1.5
 """A diameter above 1.5 m (59 in) is unusual for a bench prop: almost 4 times the largest in
 the reference data (0.406 m); a diameter in inches given as m (10 for 0.254) lands above."""

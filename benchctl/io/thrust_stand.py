@@ -17,9 +17,9 @@ is not known for its quantity is refused, naming the column.
 
 Speed: the RCbenchmark ``Motor Electrical Speed (RPM)`` is already the mechanical shaft speed
 (the software divides the electrical speed by the motor pole pairs set by the user; see
-``shared/data/rcbenchmark-1585-photofoil/PROVENANCE.md``), so it is used as is. The optical
-speed is used instead when the file has it and it is non-zero in some row (a probe is fitted);
-it is 0 throughout when no probe is fitted.
+``benchctl/data/reference/rcbenchmark-1585-photofoil/PROVENANCE.md``), so it is used as is.
+The optical speed is used instead when the file has it and it is non-zero in some row (a probe
+is fitted); it is 0 throughout when no probe is fitted.
 
 Signs: ``thrust_n`` is positive for a pulling prop and ``torque_nm`` is the magnitude of the
 torque the prop absorbs (positive when driven). Each is negated when its median over the kept

@@ -14,8 +14,9 @@ wins); its :meth:`~RowLedger.to_dict` is the model file's ``provenance.rows_drop
 
 The bounds, and where they come from (UIUC: Brandt, Deters, Ananda, Dantsker & Selig, "UIUC
 Propeller Database, Vols 1-4", University of Illinois at Urbana-Champaign; the figures are
-of the volume-1 subset in ``shared/data/uiuc-vol1``, 8 props 5-14 in, 901 points, J 0-0.96:
-CT at most 0.161 (apcsf_10x7 static), CP at most 0.097, eta at most 0.748):
+of the volume-1 subset carried in ``benchctl/data/reference/uiuc-vol1``, 8 props 5-14 in,
+901 points, J 0-0.96: CT at most 0.161 (apcsf_10x7 static), CP at most 0.097, eta at most
+0.748):
 
 ``CT_CEILING``, ``CP_CEILING`` (1.0)
     Six and ten times the highest UIUC CT and CP; a unit error lands far above them (thrust
