@@ -50,6 +50,8 @@ bench: $(STAMP)
 	$(PY) benchmarks/wind_speed.py
 	$(PY) benchmarks/sim_speed.py
 	$(PY) benchmarks/aero_coverage.py --seeds 20
+	test -f out/demo.db || $(VENV)/bin/benchctl demo
+	$(PY) benchmarks/report_time.py --db out/demo.db
 	$(PY) benchmarks/wind_accuracy.py --seeds 9
 	$(PY) benchmarks/recon_coverage.py --shots 30
 	$(PY) benchmarks/dragpolar_table.py

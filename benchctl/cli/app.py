@@ -19,6 +19,7 @@ from benchctl.cli import (
     flight,
     monitor,
     operating_point,
+    report,
     runs,
     sim,
     sweep,
@@ -45,8 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"benchctl {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
                            parser_class=_Parser)
-    for mod in (demo, sweep, monitor, runs, calibrate, fit, operating_point, flight, sim,
-                tunnel):
+    for mod in (demo, sweep, monitor, runs, report, calibrate, fit, operating_point, flight,
+                sim, tunnel):
         mod.add_parser(sub)
     return p
 

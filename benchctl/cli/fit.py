@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from dataclasses import replace
+from pathlib import Path
 from typing import TextIO
 
 import numpy as np
@@ -32,6 +33,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rho", type=float, help="air density, kg/m^3, for data without it")
     p.add_argument("-o", "--output", default="model.json", help="model file (model.json)")
     p.add_argument("--plot", help="plot of CT, CP, eta vs J with the data, e.g. eta.png")
+    p.add_argument("--report", metavar="HTML", help="also write the fit's one-file HTML "
+                   "report (inputs, curves with their bands, coefficients, motor, warnings)")
     p.add_argument("--compare", metavar="MODEL", help="overlay INPUTs on this model file "
                    "instead of fitting")
     p.add_argument("--no-rpm-term", action="store_true", help="fit curves of J alone")
@@ -182,9 +185,31 @@ def plot_model(model: PropulsionModel, sources: list[Source], path: str):
     return plot(model, sources, path)
 
 
-def run(args: argparse.Namespace) -> int:
+def write_fit_report(model: PropulsionModel, sources: list[Source], path: str) -> str:
+    """The fit's HTML report (:func:`benchctl.report.model_section.model_report`)."""
+    from benchctl.report.document import write_report
+    from benchctl.report.figures import png_of
+    from benchctl.report.model_section import model_report
+
+    png = png_of(lambda p: plot_model(model, sources, str(p)))
+    title = f"Propulsion model of {', '.join(Path(s.name).name for s in sources)[:80]}"
+    return str(write_report(model_report(model, png, title), path))
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse a bad ``--diameter-m`` or ``--report`` before any work is done."""
     if args.diameter_m is not None and not args.diameter_m > 0:
         raise BenchctlError(f"--diameter-m must be > 0, got {args.diameter_m}")
+    if args.report:
+        from benchctl.cli.userio import report_path
+
+        if args.compare:
+            raise BenchctlError("--report goes with a fit, not with --compare")
+        report_path(args.report)
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_outputs(args)
     sources = load_sources(args.inputs, args.diameter_m, args.rho)
     log = sys.stderr if args.json else sys.stdout
     for s in sources:
@@ -220,4 +245,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"model: {args.output}")
     if args.plot:
         print(f"plot: {plot_model(model, sources, args.plot)}", file=log)
+    if args.report:
+        print(f"report: {write_fit_report(model, sources, args.report)}", file=log)
     return 0

@@ -95,6 +95,19 @@ def plot_path(path: str | Path, option: str = "--plot") -> Path:
     return output_path(path, option)
 
 
+REPORT_SUFFIXES = (".html", ".htm")
+
+
+def report_path(path: str | Path, option: str = "--report") -> Path:
+    """``path`` as a report to write: an ``.html`` file (a directory, another suffix or a
+    folder that cannot be made is a one-line error naming ``option``)."""
+    if Path(path).is_dir():
+        raise BenchctlError(f"{option} {path}: is a directory; give the report a file name")
+    if Path(path).suffix.lower() not in REPORT_SUFFIXES:
+        raise BenchctlError(f"{option} {path}: a report is an HTML file: give it a .html name")
+    return output_path(path, option)
+
+
 @contextmanager
 def writing(path: str | Path, what: str) -> Iterator[None]:
     """Turn an ``OSError`` of the ``with`` body (writing ``path``) into one line."""

@@ -56,6 +56,9 @@ def add_parser(fs: argparse._SubParsersAction) -> None:
     a.add_argument("-o", "--output", required=True, metavar="JSON",
                    help="write the result here, e.g. polar.json")
     a.add_argument("--plot", metavar="PNG", help="plot lift line, drag polar, sink polar")
+    a.add_argument("--report", metavar="HTML", help="also write a one-file HTML report: the "
+                   "log and what it lacks, the phases, the polar with its bounds, the figures "
+                   "of merit")
     a.add_argument("--json", action="store_true", help="print only JSON")
     a.set_defaults(func=run_aero)
 
@@ -141,13 +144,14 @@ def _aircraft_warnings(aircraft: Any, table: Any) -> list[str]:
 
 def run_aero(args: argparse.Namespace) -> int:
     from benchctl.cli.flight.common import options_from, read_log
-    from benchctl.cli.userio import output_path, plot_path, read_with, writing
+    from benchctl.cli.userio import output_path, plot_path, read_with, report_path, writing
     from estimation.aero import AircraftError, identify, load_aircraft
     from estimation.propulsion import load_model
 
     seg_options = options_from(args.set)
     out = output_path(args.output)
     plot_file = plot_path(args.plot) if args.plot else None
+    report = report_path(args.report) if args.report else None
     wind = _wind(args)
     try:
         aircraft = load_aircraft(args.aircraft)
@@ -180,9 +184,26 @@ def run_aero(args: argparse.Namespace) -> int:
         plot = plot_polar(res, plot_file, title=Path(args.log).name)
     with writing(out, "result JSON"):
         out.write_text(json.dumps(d, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    if report is not None:
+        _aero_report(report, args, log, seg_options, res, d, plot)
     if args.json:
         print(json.dumps(d, allow_nan=False))
         return 0
     _print_text(d)
-    print(f"written: {out}" + (f", plot {plot}" if plot else ""))
+    print(f"written: {out}" + (f", plot {plot}" if plot else "")
+          + (f", report {report}" if report else ""))
     return 0
+
+
+def _aero_report(report: Path, args: argparse.Namespace, log: pd.DataFrame, seg_options: Any,
+                 res: Any, d: dict[str, Any], plot: Path | None) -> None:
+    """The flight's HTML report with the polar (the ``--plot`` image, else drawn)."""
+    from benchctl.cli.flight.info import write_flight_report
+    from benchctl.plots.aero import plot_polar
+    from benchctl.report.figures import png_of
+    from benchctl.report.flight_report import Analysis
+
+    png = plot.read_bytes() if plot is not None else \
+        png_of(lambda p: plot_polar(res, p, title=Path(args.log).name))
+    write_flight_report(report, args.log, log, seg_options,
+                        aero=Analysis("Lift and drag polar", d, png))

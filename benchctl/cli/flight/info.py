@@ -84,6 +84,7 @@ def summary(path: str, log: pd.DataFrame, seg) -> dict[str, Any]:
     """The JSON of ``benchctl flight info --json``."""
     t = np.asarray(log.index, dtype=np.float64)
     canonical = {c for _, cols in GROUPS for c in cols}
+    rates = column_rates(log)
     return _clean({
         "path": path,
         "format": log.attrs.get("format"),
@@ -91,7 +92,8 @@ def summary(path: str, log: pd.DataFrame, seg) -> dict[str, Any]:
         "t_start_s": float(t[0]) if t.size else None,
         "t_end_s": float(t[-1]) if t.size else None,
         "duration_s": float(t[-1] - t[0]) if t.size else None,
-        "columns": column_rates(log),
+        "columns": rates,
+        "absent": [c for _, cols in GROUPS for c in cols if c not in rates],
         "other_columns": [str(c) for c in log.columns if c not in canonical],
         "sources": log.attrs.get("sources"),
         "missing": log.attrs.get("missing"),
@@ -180,3 +182,23 @@ def run_info(args: argparse.Namespace) -> int:
     if args.plot:
         print(f"plot: {info['plot']}")
     return 0
+
+
+def write_flight_report(report: Path, log_path: str, log: pd.DataFrame, seg_options: Any,
+                        **analyses: Any) -> Path:
+    """Write the flight's HTML report (:func:`benchctl.report.flight_report.flight_report`)
+    to ``report``: what the log holds and lacks, its phases and their plot, and the
+    ``analyses`` (``aero=``, ``wind=``, ``wind_frame=``)."""
+    from benchctl.report.document import write_report
+    from benchctl.report.figures import png_of
+    from benchctl.report.flight_report import flight_report
+    from estimation.phases import segment
+
+    try:
+        seg = segment(log, seg_options)
+    except ValueError as exc:
+        raise BenchctlError(f"{log_path}: {exc}") from None
+    png = png_of(lambda p: plot_flight(seg, p, title=Path(log_path).name))
+    doc = flight_report(summary(log_path, log, seg), seg.to_frame(), list(seg.notes), png,
+                        **analyses)
+    return write_report(doc, report)

@@ -56,6 +56,9 @@ def add_wind_parser(fs: argparse._SubParsersAction) -> None:
                    help="also run the hold-out check: the calibration (airspeed scale, heading "
                    "offset) fitted on one half of the flight, scored on the other half's turns "
                    "(five more filter runs)")
+    w.add_argument("--report", metavar="HTML", help="also write a one-file HTML report: the "
+                   "log and what it lacks, the phases, the wind along the track with its "
+                   "bounds, the turn check, the innovations")
     w.add_argument("--json", action="store_true", help="print only JSON")
     w.set_defaults(func=run_wind)
 
@@ -224,12 +227,13 @@ def turn_summary(log: Any, result: Any) -> tuple[dict[str, Any], Any]:
 
 def run_wind(args: argparse.Namespace) -> int:
     from benchctl.cli.flight.common import read_log
-    from benchctl.cli.userio import output_path, plot_path, writing
+    from benchctl.cli.userio import output_path, plot_path, report_path, writing
     from estimation.wind import estimate
 
     options = wind_options(args)
     out = output_path(args.output)
     plot = plot_path(args.plot) if args.plot else None
+    report = report_path(args.report) if args.report else None
     log = read_log(args.log, args.format)
     try:
         result = estimate(log, smooth=args.smooth, aoa=args.aoa, **options)
@@ -255,6 +259,8 @@ def run_wind(args: argparse.Namespace) -> int:
         from benchctl.plots.wind import plot_wind
 
         summary["plot"] = str(plot_wind(result, plot, title=Path(args.log).name, turns=cmp))
+    if report is not None:
+        summary["report"] = str(_wind_report(report, args, log, result, cmp, summary))
     if args.json:
         print(json.dumps(summary, allow_nan=False))
         return 0
@@ -262,4 +268,22 @@ def run_wind(args: argparse.Namespace) -> int:
     print(f"output: {out}")
     if args.plot:
         print(f"plot: {summary['plot']}")
+    if report is not None:
+        print(f"report: {summary['report']}")
     return 0
+
+
+def _wind_report(report: Path, args: argparse.Namespace, log: Any, result: Any, cmp: Any,
+                 summary: dict[str, Any]) -> Path:
+    """The flight's HTML report with the wind (the ``--plot`` image, else drawn)."""
+    from benchctl.cli.flight.info import write_flight_report
+    from benchctl.plots.wind import plot_wind
+    from benchctl.report.figures import png_of
+    from benchctl.report.flight_report import Analysis
+    from estimation.phases import SegmentOptions
+
+    png = Path(summary["plot"]).read_bytes() if "plot" in summary else \
+        png_of(lambda p: plot_wind(result, p, title=Path(args.log).name, turns=cmp))
+    return write_flight_report(report, args.log, log, SegmentOptions(),
+                               wind=Analysis("Wind", summary, png),
+                               wind_frame=result.to_frame())
