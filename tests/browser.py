@@ -4,14 +4,13 @@ checked with poppler's pdfimages and pdftoppm)."""
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
+from tests.conftest import skip_or_fail
 
 CHROMIUM = "/usr/bin/chromium"
 A4_PT = (595.92, 842.88)  # Chromium's A4 page in PDF points (210 x 297 mm)
@@ -27,10 +26,7 @@ def require_browser() -> None:
     except ImportError:
         missing.append("playwright (pip)")
     if missing:
-        msg = f"the report rendering tests need {', '.join(missing)} (see .ci/run)"
-        if os.environ.get("CI"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+        skip_or_fail(f"the report rendering tests need {', '.join(missing)} (see .ci/run)")
 
 
 @dataclass(frozen=True)

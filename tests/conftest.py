@@ -138,6 +138,14 @@ def enac_dir() -> Path:
 FIRMWARE_DIR = Path(__file__).resolve().parent.parent / "firmware"
 
 
+def skip_or_fail(msg: str) -> None:
+    """Skip the test for a missing tool, except in CI (``CI`` set), which installs every
+    tool (.ci/run) and must run it: there it fails."""
+    if os.environ.get("CI"):
+        pytest.fail(msg)
+    pytest.skip(msg)
+
+
 @pytest.fixture(scope="session")
 def firmware_elf() -> Path:
     """The AVR firmware image, built once by ``make -C firmware`` together with the simavr
@@ -147,10 +155,7 @@ def firmware_elf() -> Path:
     if not Path("/usr/include/simavr/sim_avr.h").exists():
         missing.append("libsimavr-dev")
     if missing:
-        msg = f"firmware in the loop needs {', '.join(missing)} (see .ci/run)"
-        if os.environ.get("CI"):
-            pytest.fail(msg)
-        pytest.skip(msg)
+        skip_or_fail(f"firmware in the loop needs {', '.join(missing)} (see .ci/run)")
     r = subprocess.run(["make", "-C", str(FIRMWARE_DIR)], capture_output=True, text=True,
                        check=False)
     if r.returncode != 0:

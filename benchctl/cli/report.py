@@ -34,23 +34,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _run_id(spec: str, runs: object) -> int:
-    import pandas as pd
-
-    assert isinstance(runs, pd.DataFrame)
-    _, _, rid = spec.partition(":")
-    if not len(runs):
-        raise BenchctlError(f"{spec}: the store holds no run")
-    try:
-        run_id = int(rid) if rid else int(runs["id"].iloc[-1])
-    except ValueError:
-        raise BenchctlError(f"{spec}: run id must be a number, got {rid!r}") from None
-    if run_id not in set(runs["id"].astype(int)):
-        raise BenchctlError(f"{spec}: no run {run_id} (runs: "
-                            f"{', '.join(map(str, runs['id']))})")
-    return run_id
-
-
 def _fitted(db: str, run_id: int) -> tuple[object | None, list, str]:
     """The propulsion model fitted to the run as ``benchctl fit`` would, its sources, or why
     none could be fitted (its notes go into the reason, not to the terminal)."""
@@ -91,6 +74,7 @@ def write_run_report(db: str, run_id: int, out: Path, *, model: object | None = 
 
 def run(args: argparse.Namespace) -> int:
     from benchctl.cli.userio import read_with
+    from benchctl.store.read import run_id_of
     from benchctl.store.write import RunStore
     from estimation.propulsion import load_model
 
@@ -98,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if not Path(db).is_file():
         raise BenchctlError(f"{db}: no such run store")
     with RunStore(db, create=False) as store:
-        run_id = _run_id(args.run, store.runs())
+        run_id = run_id_of(args.run, [int(i) for i in store.runs()["id"]])
     out = report_path(args.output or f"run-{run_id}-report.html", "-o")
     model, sources, note = None, [], "--no-fit"
     if args.model:

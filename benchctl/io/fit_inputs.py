@@ -221,19 +221,14 @@ def _steady_csv(path: Path, diameter_m: float | None, rho: float | None) -> Sour
 
 
 def _run_store(spec: str, diameter_m: float | None, rho: float | None) -> Source:
+    from benchctl.store.read import run_id_of
     from benchctl.store.write import RunStore
 
-    path, _, rid = spec.partition(":")
+    path = spec.partition(":")[0]
     if not Path(path).exists():
         raise BenchctlError(f"{path}: no such run store")
     with RunStore(path, create=False) as store:
-        runs = store.runs()
-        if not len(runs):
-            raise BenchctlError(f"{path}: the store holds no run")
-        try:
-            run_id = int(rid) if rid else int(runs["id"].iloc[-1])
-        except ValueError:
-            raise BenchctlError(f"{spec}: run id must be a number, got {rid!r}") from None
+        run_id = run_id_of(spec, [int(i) for i in store.runs()["id"]])
         pts = store.steady_points(run_id)
         meta = store.metadata(run_id)
         zero = _zero_check(store, run_id)

@@ -226,6 +226,22 @@ def run_row(conn: sqlite3.Connection, path: str, run_id: int) -> sqlite3.Row:
     return row
 
 
+def run_id_of(spec: str, ids: list[int]) -> int:
+    """The run that ``spec`` (``PATH[:ID]``) names among the store's run ``ids``: ``ID``, or
+    the last run without one; a store with no run, an ID that is not a number or not a run
+    of the store is a one-line :class:`BenchctlError` naming ``spec``."""
+    _, _, rid = spec.partition(":")
+    if not ids:
+        raise BenchctlError(f"{spec}: the store holds no run")
+    try:
+        run_id = int(rid) if rid else int(ids[-1])
+    except ValueError:
+        raise BenchctlError(f"{spec}: run id must be a number, got {rid!r}") from None
+    if run_id not in ids:
+        raise BenchctlError(f"{spec}: no run {run_id} (runs: {', '.join(map(str, ids))})")
+    return run_id
+
+
 def read_runs(conn: sqlite3.Connection) -> pd.DataFrame:
     rows = conn.execute(f"SELECT {', '.join(RUN_LIST_COLUMNS)} FROM runs ORDER BY id").fetchall()
     df = pd.DataFrame([tuple(r) for r in rows], columns=list(RUN_LIST_COLUMNS))
