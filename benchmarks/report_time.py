@@ -6,7 +6,9 @@ On the demo's run store (``make demo`` first), in one process with the modules i
 
 - ``as the demo``: what ``benchctl demo`` does after its fit: the run's and the model's plots
   are the files the demo already drew, the steady-point plot is drawn, the page rendered and
-  written (:func:`benchctl.cli.report.write_run_report`);
+  written (:func:`benchctl.cli.report.write_run_report`); ``first`` is the first such call
+  in the process (jinja2 imported, the template compiled, matplotlib's first figure of the
+  process drawn after the run's plot): the demo's own case;
 - ``benchctl report``: the whole command's work on a stored run: the fit again, every plot
   drawn, the page written.
 
@@ -87,13 +89,15 @@ def main() -> int:
                                                                       io.StringIO()),
                              sources=src)
 
-        as_demo()  # the first call imports jinja2 and draws matplotlib's first figure
+        cold = _times(as_demo, 1)[0]  # the demo's own case: jinja2 imported, first figure
         print(f"run {run_id} of {db}: report {out.stat().st_size / 1e3:.0f} kB; "
               f"{args.repeat} repeats")
-        print(f"{'':18} {'median s':>9} {'worst s':>8} {'goal s':>7} {'median/goal':>12}")
+        print(f"{'':20} {'median s':>9} {'worst s':>8} {'goal s':>7} {'median/goal':>12}")
+        print(f"{'first (as the demo)':20} {cold:9.2f} {cold:8.2f} {GOAL_S:7.1f} "
+              f"{cold / GOAL_S:12.2f}")
         for name, fn in (("as the demo", as_demo), ("benchctl report", whole)):
             t = _times(fn, args.repeat)
-            print(f"{name:18} {statistics.median(t):9.2f} {max(t):8.2f} {GOAL_S:7.1f} "
+            print(f"{name:20} {statistics.median(t):9.2f} {max(t):8.2f} {GOAL_S:7.1f} "
                   f"{statistics.median(t) / GOAL_S:12.2f}")
         if args.screenshot:
             screenshot(out, Path(args.screenshot))

@@ -36,12 +36,16 @@ PNG = b"\x89PNG\r\n\x1a\n" + b"\0" * 16
 
 def small_demo_plan(tmp: Path) -> Path:
     """The packaged demo plan cut to 2 airspeeds x 4 pulses with short dwells (about 20 s on
-    the simulator), so the run fits a CT(J) model and the motor constants."""
+    the simulator), so the run fits a CT(J) model and the motor constants; its stream
+    watchdog 0.5 s."""
     text = (EXAMPLES / "sweep_sim.toml").read_text()
     for old, new in (("airspeeds_m_s = [0.0, 6.0, 12.0]", "airspeeds_m_s = [0.0, 8.0]"),
                      ("{ from = 1150, to = 1850, steps = 8 }", "[1300, 1450, 1600, 1750]"),
                      ("seconds = 1.0 ", "seconds = 0.5 "), ("seconds = 3.0", "seconds = 1.0"),
-                     ("steady_s = 2.0", "steady_s = 1.0")):
+                     ("steady_s = 2.0", "steady_s = 1.0"),
+                     # the 0.5 s stream watchdog of every sweep test (tests/sweep_bench): a
+                     # busy machine must not decide the run
+                     ("watchdog_s = 0.2", "watchdog_s = 0.5")):
         assert old in text, old
         text = text.replace(old, new)
     p = tmp / "plan.toml"
