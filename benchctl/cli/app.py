@@ -14,6 +14,7 @@ import sys
 from benchctl import __version__
 from benchctl.cli import (
     calibrate,
+    campaign,
     demo,
     fit,
     flight,
@@ -47,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
                            parser_class=_Parser)
     for mod in (demo, sweep, monitor, runs, report, calibrate, fit, operating_point, flight,
-                sim, tunnel):
+                campaign, sim, tunnel):
         mod.add_parser(sub)
     return p
 

@@ -1,0 +1,113 @@
+"""Campaign throughput on Dask against the same flights run one by one (issue 22).
+
+    python benchmarks/campaign_throughput.py [--flights 200] [--duration 600] [--dir DIR]
+
+1. Generates the campaign (``hw_sim.campaign``: 3 aircraft, 80-400 m, one flight every 15 min
+   of campaign time in a wind field with shear and veer), the flights simulated on the local
+   Dask cluster; kept in ``--dir`` for a second run.
+2. One by one: every flight's analysis (info, wind smoothed, aero; the campaign's own
+   :func:`benchctl.campaign.analyse.analyse_flight`) in this process, one after the other:
+   the single-core time ``S`` (the sum).
+3. The campaign: ``run_campaign`` on a fresh folder, a local cluster of one worker process per
+   core: wall time ``W``; each worker's memory sampled after every flight (the scheduler's
+   view of the worker process's RSS).
+4. Efficiency ``S / (cores * W)``: the campaign's throughput over the cores' sum of
+   single-core throughputs (goal 0.85); then a second campaign run on the same folder
+   (everything cached: the time of doing nothing).
+5. The wind field against the generator's truth, per altitude band of 100 m: the RMSE of each
+   flight's mean horizontal wind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from benchctl.campaign.analyse import analyse_flight
+from benchctl.campaign.manifest import load_manifest
+from benchctl.campaign.report import truth_table
+from benchctl.campaign.run import jobs_of, run_campaign
+from hw_sim.campaign import campaign_flights, write_flight, write_manifest
+
+GOAL = 0.85
+
+
+def generate(root: Path, n: int, duration_s: float) -> Path:
+    """The campaign in ``root`` (flights simulated on a local Dask cluster), reused when its
+    manifest already lists ``n`` flights of ``duration_s``."""
+    manifest = root / "campaign.toml"
+    truth = root / "truth.json"
+    if manifest.is_file() and truth.is_file():
+        t = json.loads(truth.read_text())
+        if len(t["flights"]) == n and t["flights"][0]["duration_s"] == duration_s:
+            return manifest
+    shutil.rmtree(root, ignore_errors=True)
+    flights = campaign_flights(n, duration_s=duration_s)
+    from dask.distributed import Client, LocalCluster
+
+    (root / "logs").mkdir(parents=True)
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        client.gather(client.map(write_flight, flights, folder=root / "logs"))
+    print(f"generated {n} flights of {duration_s:g} s in {time.perf_counter() - t0:.0f} s")
+    return write_manifest(root, flights)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--flights", type=int, default=200)
+    ap.add_argument("--duration", type=float, default=600.0, help="seconds per flight")
+    ap.add_argument("--dir", default="/tmp/benchctl-campaign", help="campaign folder")
+    ap.add_argument("--serial", type=int, help="run only this many flights one by one and "
+                    "scale S by flights / serial (default: all)")
+    args = ap.parse_args()
+    root = Path(args.dir)
+    manifest = load_manifest(generate(root, args.flights, args.duration))
+    jobs = jobs_of(manifest)
+    k = min(args.serial or len(jobs), len(jobs))
+    t0 = time.perf_counter()
+    for j in jobs[:k]:
+        r = analyse_flight(j)
+        assert r["status"] == "ok", r["reason"]
+    serial = (time.perf_counter() - t0) * len(jobs) / k
+    print(f"one by one: {k} flights in {serial * k / len(jobs):.1f} s "
+          f"({serial / len(jobs):.2f} s per flight; S = {serial:.1f} s for {len(jobs)})")
+    out = root / "out"
+    shutil.rmtree(out, ignore_errors=True)
+    res = run_campaign(manifest, out)
+    cores = res.workers
+    eff = serial / (cores * res.seconds)
+    print(f"campaign: {len(jobs)} flights on {cores} workers in {res.seconds:.1f} s "
+          f"({len(jobs) / res.seconds * 60:.1f} flights/min); one by one "
+          f"{len(jobs) / serial * 60:.1f} flights/min per core")
+    print(f"efficiency S / (cores W) = {eff:.3f} (goal {GOAL})")
+    again = run_campaign(manifest, out)
+    print(f"second run: {again.computed} computed, {again.cached} cached, {again.seconds:.1f} s")
+    print(f"worker memory (the scheduler's view, after each flight): max "
+          f"{res.max_worker_memory_mib:.0f} MiB")
+    flights = pd.read_parquet(out / "flights.parquet")
+    truth = json.loads((root / "truth.json").read_text())
+    t = truth_table(flights, truth)
+    print("wind field against the truth, per altitude band (m): flights, RMSE, max, "
+          "typical 1 sigma (m/s)")
+    for row in t.rows:
+        print(f"  {row[0]:>8} {row[1]:4d} {row[2]:7.3f} {row[3]:7.3f} {row[4]:7.3f}")
+    e = np.hypot(*(flights[c].to_numpy(float) - pd.DataFrame(truth["flights"])[c].to_numpy()
+                   for c in ("wind_n_m_s", "wind_e_m_s")))
+    print(f"all flights: RMSE {np.sqrt(np.mean(e**2)):.3f} m/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

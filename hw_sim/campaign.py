@@ -1,0 +1,166 @@
+"""A flight campaign for tests and benchmarks: N simulated flights of several aircraft in a
+known wind field that varies with the time of day and the altitude (issue 22).
+
+The mean wind of the campaign (NED, m/s), at campaign time ``t`` (s) and altitude above
+ground ``h`` (m)::
+
+    w_h(t, h) = R(veer * t) (w0 + shear (h - h0)),   R(a) the rotation by a (clockwise,
+                                                       seen from above: the wind veers)
+
+a linear shear with height and a steady veer with time: the simplest field with both
+dependences, so that a campaign's per-altitude and per-time estimates have a truth to meet.
+Each flight (:func:`campaign_flights`) flies the default plan's manoeuvres (glides, level legs,
+climbs, circles; :data:`hw_sim.flight.DEFAULT_PLAN`, without its thermal, with one more climb
+after the circles) repeated to its duration, at its own start altitude, in the constant wind
+``w_h(t_mid, h_start)`` of its middle time and start altitude (the flight simulator's wind is
+constant within a flight; the flight's altitude moves by tens of metres, so the truth of a
+flight is that one vector).
+Aircraft differ in mass and polar (:data:`AIRCRAFT`). :func:`write_campaign` writes each log
+(canonical CSV), each aircraft's TOML, the truth table and a campaign manifest
+(:func:`write_manifest`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hw_sim.flight import DEFAULT_PLAN, Phase, Plan, SimConfig, WindSpec, simulate
+from hw_sim.flight.aircraft import Airframe
+from hw_sim.flight.output import aircraft_toml
+from models.aero import Polar
+
+
+@dataclass(frozen=True)
+class WindFieldTruth:
+    """The campaign's mean wind ``w_h(t, h)`` (module docstring)."""
+
+    north0_m_s: float = -1.5
+    east0_m_s: float = 2.5
+    shear_n_per_m: float = 0.004
+    shear_e_per_m: float = 0.008
+    h0_m: float = 100.0
+    veer_deg_per_h: float = 20.0
+
+    def at(self, t_s: float, h_m: float) -> tuple[float, float]:
+        """The horizontal wind (north, east; m/s) at campaign time ``t_s`` and height
+        ``h_m``."""
+        n = self.north0_m_s + self.shear_n_per_m * (h_m - self.h0_m)
+        e = self.east0_m_s + self.shear_e_per_m * (h_m - self.h0_m)
+        a = math.radians(self.veer_deg_per_h * t_s / 3600.0)
+        return n * math.cos(a) - e * math.sin(a), n * math.sin(a) + e * math.cos(a)
+
+
+#: the campaign's aircraft: the field study's 1.5 kg glider and two variants
+AIRCRAFT: dict[str, Airframe] = {
+    "glider-a": Airframe(),
+    "glider-b": Airframe(mass_kg=1.8, polar=Polar.from_degrees(cl0=0.30, cla_per_deg=0.042,
+                                                               cd0=0.022, k=0.19)),
+    "glider-c": Airframe(mass_kg=1.3, polar=Polar.from_degrees(cl0=0.26, cla_per_deg=0.040,
+                                                               cd0=0.016, k=0.22)),
+}
+
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """One flight of the campaign: its name, aircraft, seed, campaign start time (s),
+    start altitude (m), duration (s), and the wind it flies in (the truth)."""
+
+    name: str
+    aircraft: str
+    seed: int
+    start_s: float
+    altitude_m: float
+    duration_s: float
+    wind_n_m_s: float
+    wind_e_m_s: float
+
+    def plan(self) -> Plan:
+        """The default plan's manoeuvres, without the thermal and with a climb after the
+        circles, repeated to the duration."""
+        block = [dataclasses.replace(p, thermal=None) for p in DEFAULT_PLAN.phases]
+        # without the thermal the circles sink: climb back after them
+        block.insert(-2, Phase("climb", 30.0, "climb 3", airspeed_m_s=13.0, throttle=0.9,
+                               heading_deg=0.0))
+        phases: list[Phase] = []
+        total = 0.0
+        while total < self.duration_s - 1e-9:
+            p = block[len(phases) % len(block)]
+            d = min(p.duration_s, self.duration_s - total)
+            phases.append(dataclasses.replace(p, duration_s=d))
+            total += d
+        return dataclasses.replace(
+            DEFAULT_PLAN, name=f"campaign flight {self.name}",
+            start_altitude_agl_m=self.altitude_m, phases=tuple(phases),
+            wind=WindSpec(north_m_s=self.wind_n_m_s, east_m_s=self.wind_e_m_s))
+
+
+def campaign_flights(n: int, field: WindFieldTruth | None = None, duration_s: float = 600.0,
+                     spacing_s: float = 900.0, altitudes_m: tuple[float, float] = (80.0, 400.0),
+                     aircraft: tuple[str, ...] = tuple(AIRCRAFT), seed: int = 0
+                     ) -> list[FlightSpec]:
+    """``n`` flights, one every ``spacing_s`` of campaign time, the aircraft in turn, start
+    altitudes drawn uniformly in ``altitudes_m`` (seeded), each in the field's wind at its
+    middle time and start altitude."""
+    if n < 1 or duration_s <= 0 or spacing_s <= 0:
+        raise ValueError("n must be >= 1, duration_s and spacing_s > 0")
+    unknown = [a for a in aircraft if a not in AIRCRAFT]
+    if unknown:
+        raise ValueError(f"unknown aircraft {unknown} (known: {', '.join(AIRCRAFT)})")
+    f = field or WindFieldTruth()
+    rng = np.random.default_rng(seed)
+    heights = rng.uniform(*altitudes_m, size=n)
+    out = []
+    for k in range(n):
+        t0, h = k * spacing_s, round(float(heights[k]), 1)
+        wn, we = f.at(t0 + duration_s / 2, h)
+        out.append(FlightSpec(f"f{k:03d}", aircraft[k % len(aircraft)], seed * 100_000 + k, t0,
+                              h, duration_s, wn, we))
+    return out
+
+
+def write_flight(spec: FlightSpec, folder: Path) -> Path:
+    """Simulate one flight and write its canonical log CSV (``<name>.csv``)."""
+    run = simulate(spec.plan(), SimConfig(airframe=AIRCRAFT[spec.aircraft]), seed=spec.seed)
+    path = folder / f"{spec.name}.csv"
+    run.log.to_csv(path, float_format="%.9g", index_label="time_s")
+    return path
+
+
+def write_manifest(folder: str | Path, flights: list[FlightSpec],
+                   field: WindFieldTruth | None = None) -> Path:
+    """Each aircraft's TOML (``aircraft/``), the truth (``truth.json``: the field and every
+    flight's spec) and ``campaign.toml``, the manifest ``benchctl campaign run --manifest``
+    reads, for flights whose logs are (or will be) in ``logs/``; returns the manifest."""
+    root = Path(folder)
+    (root / "aircraft").mkdir(parents=True, exist_ok=True)
+    planes = sorted({f.aircraft for f in flights})
+    lines = ['[campaign]', 'name = "simulated campaign (hw_sim.campaign)"',
+             'analyses = ["info", "wind", "aero"]', '']
+    for name in planes:
+        (root / "aircraft" / f"{name}.toml").write_text(
+            aircraft_toml(SimConfig(airframe=AIRCRAFT[name])), encoding="utf-8")
+        lines += ['[[aircraft]]', f'name = "{name}"', f'aircraft = "aircraft/{name}.toml"', '']
+    for f in flights:
+        lines += ['[[flight]]', f'log = "logs/{f.name}.csv"', f'aircraft = "{f.aircraft}"',
+                  f'start_s = {f.start_s:g}', '']
+    truth = {"field": dataclasses.asdict(field or WindFieldTruth()),
+             "flights": [dataclasses.asdict(f) for f in flights]}
+    (root / "truth.json").write_text(json.dumps(truth, indent=1), encoding="utf-8")
+    manifest = root / "campaign.toml"
+    manifest.write_text("\n".join(lines), encoding="utf-8")
+    return manifest
+
+
+def write_campaign(folder: str | Path, flights: list[FlightSpec],
+                   field: WindFieldTruth | None = None) -> Path:
+    """Simulate and write every flight's log (``logs/``), then :func:`write_manifest`."""
+    (Path(folder) / "logs").mkdir(parents=True, exist_ok=True)
+    for f in flights:
+        write_flight(f, Path(folder) / "logs")
+    return write_manifest(folder, flights, field)
