@@ -2,12 +2,12 @@
 
     python benchmarks/campaign_throughput.py [--flights 200] [--duration 600] [--dir DIR]
 
-1. Generates the campaign (``hw_sim.campaign``: 3 aircraft, 80-400 m, one flight every 15 min
+1. Generates the campaign (``hw_sim.campaign``: 3 aircraft, 120-400 m, one flight every 15 min
    of campaign time in a wind field with shear and veer), the flights simulated on the local
    Dask cluster; kept in ``--dir`` for a second run.
 2. One by one: every flight's analysis (info, wind smoothed, aero; the campaign's own
-   :func:`benchctl.campaign.analyse.analyse_flight`) in this process, one after the other:
-   the single-core time ``S`` (the sum).
+   :func:`benchctl.campaign.analyse.analyse_flight`) in this process, one after the other,
+   with one BLAS thread as in a worker: the single-core time ``S`` (the sum).
 3. The campaign: ``run_campaign`` on a fresh folder, a local cluster of one worker process per
    core: wall time ``W``; each worker's memory sampled after every flight (the scheduler's
    view of the worker process's RSS).
@@ -20,24 +20,30 @@
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import shutil
-import sys
-import time
-from pathlib import Path
 
-import numpy as np
-import pandas as pd
+# the single-core reference runs as a Dask worker does: one BLAS / OpenMP thread (the workers'
+# own setting, distributed's nanny pre-spawn-environ); set before numpy is imported
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import shutil  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from benchctl.campaign.analyse import analyse_flight
-from benchctl.campaign.manifest import load_manifest
-from benchctl.campaign.report import truth_table
-from benchctl.campaign.run import jobs_of, run_campaign
-from hw_sim.campaign import campaign_flights, write_flight, write_manifest
+from benchctl.campaign.analyse import analyse_flight  # noqa: E402
+from benchctl.campaign.manifest import load_manifest  # noqa: E402
+from benchctl.campaign.report import truth_table  # noqa: E402
+from benchctl.campaign.run import jobs_of, run_campaign  # noqa: E402
+from hw_sim.campaign import campaign_flights, write_flight, write_manifest  # noqa: E402
 
 GOAL = 0.85
 

@@ -10,8 +10,8 @@ ground ``h`` (m)::
 a linear shear with height and a steady veer with time: the simplest field with both
 dependences, so that a campaign's per-altitude and per-time estimates have a truth to meet.
 Each flight (:func:`campaign_flights`) flies the default plan's manoeuvres (glides, level legs,
-climbs, circles; :data:`hw_sim.flight.DEFAULT_PLAN`, without its thermal, with one more climb
-after the circles) repeated to its duration, at its own start altitude, in the constant wind
+climbs, circles; :data:`hw_sim.flight.DEFAULT_PLAN`, without its thermal, with a climb before
+and after the circles) repeated to its duration, at its own start altitude, in the constant wind
 ``w_h(t_mid, h_start)`` of its middle time and start altitude (the flight simulator's wind is
 constant within a flight; the flight's altitude moves by tens of metres, so the truth of a
 flight is that one vector).
@@ -81,12 +81,14 @@ class FlightSpec:
     wind_e_m_s: float
 
     def plan(self) -> Plan:
-        """The default plan's manoeuvres, without the thermal and with a climb after the
-        circles, repeated to the duration."""
+        """The default plan's manoeuvres, without the thermal and with a climb before and
+        after the circles, repeated to the duration."""
         block = [dataclasses.replace(p, thermal=None) for p in DEFAULT_PLAN.phases]
-        # without the thermal the circles sink: climb back after them
-        block.insert(-2, Phase("climb", 30.0, "climb 3", airspeed_m_s=13.0, throttle=0.9,
-                               heading_deg=0.0))
+        # without the thermal the circles sink: climb before and after them
+        climb = Phase("climb", 30.0, "climb 3", airspeed_m_s=13.0, throttle=0.9,
+                      heading_deg=0.0)
+        block.insert(-3, climb)
+        block.insert(-2, climb)
         phases: list[Phase] = []
         total = 0.0
         while total < self.duration_s - 1e-9:
@@ -101,12 +103,14 @@ class FlightSpec:
 
 
 def campaign_flights(n: int, field: WindFieldTruth | None = None, duration_s: float = 600.0,
-                     spacing_s: float = 900.0, altitudes_m: tuple[float, float] = (80.0, 400.0),
+                     spacing_s: float = 900.0,
+                     altitudes_m: tuple[float, float] = (120.0, 400.0),
                      aircraft: tuple[str, ...] = tuple(AIRCRAFT), seed: int = 0
                      ) -> list[FlightSpec]:
     """``n`` flights, one every ``spacing_s`` of campaign time, the aircraft in turn, start
-    altitudes drawn uniformly in ``altitudes_m`` (seeded), each in the field's wind at its
-    middle time and start altitude."""
+    altitudes drawn uniformly in ``altitudes_m`` (seeded; from 120 m, since the heavy
+    ``glider-b`` sinks to about 30 m above ground from an 80 m start), each in the field's
+    wind at its middle time and start altitude."""
     if n < 1 or duration_s <= 0 or spacing_s <= 0:
         raise ValueError("n must be >= 1, duration_s and spacing_s > 0")
     unknown = [a for a in aircraft if a not in AIRCRAFT]

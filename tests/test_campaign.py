@@ -31,7 +31,7 @@ N_FLIGHTS, DURATION_S = 4, 150.0
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """4 flights of 150 s (3 aircraft, 80-400 m, 15 min apart) and one log that is not a
+    """4 flights of 150 s (3 aircraft, 120-400 m, 15 min apart) and one log that is not a
     flight log, in one manifest."""
     root = tmp_path_factory.mktemp("campaign")
     flights = campaign_flights(N_FLIGHTS, duration_s=DURATION_S, seed=3)
@@ -94,7 +94,7 @@ def test_campaign_tables_meet_the_truth_and_record_the_failure(campaign: dict,
         assert np.isfinite(row["cd0"]) and row["cd0_std"] > 0
     phases = pd.read_parquet(first_run["out"] / "phases.parquet")
     assert set(phases["flight"]) == set(truth)
-    assert phases["altitude_m"].between(400, 1000).all()  # MSL: home 450 m + 80..400 m
+    assert phases["altitude_m"].between(400, 1000).all()  # MSL: home 450 m + 120..400 m
     assert phases["campaign_t_s"].notna().all()
     one = json.loads((first_run["out"] / "flights" / "f000.json").read_text())
     assert one["status"] == "ok" and len(one["phases"]) == (phases["flight"] == "f000").sum()

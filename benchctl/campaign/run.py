@@ -57,7 +57,14 @@ def jobs_of(manifest: Manifest) -> list[Job]:
     return out
 
 
+#: Dask settings of the local cluster: no statistical profiler in the workers (it sampled the
+#: analysis thread every 10 ms and made each flight about 17 % slower, 5.48 -> 4.56 s on 12
+#: ten-minute flights)
+LOCAL_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
 def _client(scheduler: str | None, workers: int | None) -> Any:
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -66,8 +73,9 @@ def _client(scheduler: str | None, workers: int | None) -> Any:
         except (OSError, TimeoutError) as exc:
             raise BenchctlError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, memory_limit="auto")
+    with dask.config.set(LOCAL_CONFIG):  # the workers are spawned with this config
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, memory_limit="auto")
     return Client(cluster)
 
 
