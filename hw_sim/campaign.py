@@ -154,6 +154,7 @@ def write_manifest(folder: str | Path, flights: list[FlightSpec],
         lines += ['[[flight]]', f'log = "logs/{f.name}.csv"', f'aircraft = "{f.aircraft}"',
                   f'start_s = {f.start_s:g}', '']
     truth = {"field": dataclasses.asdict(field or WindFieldTruth()),
+             "home_alt_m": SimConfig().home_alt_m,  # altitudes above are above this ground
              "flights": [dataclasses.asdict(f) for f in flights]}
     (root / "truth.json").write_text(json.dumps(truth, indent=1), encoding="utf-8")
     manifest = root / "campaign.toml"

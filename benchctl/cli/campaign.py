@@ -117,6 +117,8 @@ def report_cli(args: argparse.Namespace) -> int:
     import pandas as pd
 
     tf = pd.DataFrame(truth["flights"]) if truth else None
+    if tf is not None:  # the logs' altitudes are above sea level, the truth's above ground
+        tf["altitude_m"] += float(truth.get("home_alt_m", 0.0))
     wind_png = png_of(lambda p: plot_wind_field(phases, p, tf))
     polar_png = png_of(lambda p: plot_polars(flights, p))
     path = write_report(campaign_report(args.folder, wind_png, polar_png, truth), out)

@@ -15,7 +15,8 @@ from benchctl.plots.figfile import save_figure
 def plot_wind_field(phases: pd.DataFrame, path: str | Path,
                     truth: pd.DataFrame | None = None) -> Path:
     """North and east wind of every phase against its altitude (left) and its campaign time
-    (right), bars 1 sigma; the generator's truth per flight where given."""
+    (right), bars 1 sigma; the generator's truth per flight where given (its ``altitude_m``
+    on the logs' datum: the caller adds the field's height)."""
     import matplotlib
 
     matplotlib.use("Agg")
