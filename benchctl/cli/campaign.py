@@ -116,8 +116,9 @@ def report_cli(args: argparse.Namespace) -> int:
             raise BenchctlError(f"{args.truth}: not a campaign truth (no 'flights')")
     import pandas as pd
 
-    tf = pd.DataFrame(truth["flights"]) if truth else None
-    if tf is not None:  # the logs' altitudes are above sea level, the truth's above ground
+    tf = None
+    if truth is not None:  # the logs' altitudes are above sea level, the truth's above ground
+        tf = pd.DataFrame(truth["flights"])
         tf["altitude_m"] += float(truth.get("home_alt_m", 0.0))
     wind_png = png_of(lambda p: plot_wind_field(phases, p, tf))
     polar_png = png_of(lambda p: plot_polars(flights, p))
