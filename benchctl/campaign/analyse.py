@@ -57,7 +57,7 @@ def _altitude(log: pd.DataFrame) -> np.ndarray:
     return np.full(len(log), np.nan)
 
 
-def _wind_rows(log: pd.DataFrame, job: Job, phases: pd.DataFrame, row: dict[str, Any],
+def _wind_rows(log: pd.DataFrame, job: Job, row: dict[str, Any],
                rows: list[dict[str, Any]]) -> pd.DataFrame:
     """Add the wind to the flight's row and to each phase's; return the wind series (for
     aero) as ``benchctl flight wind`` writes it."""
@@ -132,7 +132,7 @@ def analyse_flight(job: Job) -> dict[str, Any]:
                    airborne_s=float(airborne["duration_s"].sum()), altitude_m=_mean(alt),
                    **{f"n_{k}": int((phases["kind"] == k).sum()) for k in PHASE_KINDS})
         rows = _phase_rows(job, phases, alt, t)
-        wind = _wind_rows(log, job, phases, row, rows) if "wind" in job.analyses else None
+        wind = _wind_rows(log, job, row, rows) if "wind" in job.analyses else None
         if "aero" in job.analyses and job.aircraft_file is not None:
             _aero(log, job, wind, row)
         del log, wind  # nothing of the frames outlives the rows

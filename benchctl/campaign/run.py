@@ -107,9 +107,10 @@ def run_campaign(manifest: Manifest, folder: str | Path, *, scheduler: str | Non
     cache = Cache(out / "cache")
     jobs = jobs_of(manifest)
     keys = [job_key(j) for j in jobs]
-    todo = [(j, k) for j, k in zip(jobs, keys, strict=True) if cache.get(k) is None]
+    results = {k: r for k in keys if (r := cache.get(k)) is not None}  # each file read once
+    todo = [(j, k) for j, k in zip(jobs, keys, strict=True) if k not in results]
     cached = len(jobs) - len(todo)
-    failed = sum(1 for k in keys if (cache.get(k) or {}).get("status") == "failed")
+    failed = sum(1 for r in results.values() if r["status"] == "failed")
     done = cached
     n_workers, mem = 0, 0.0
     if progress:
@@ -125,13 +126,14 @@ def run_campaign(manifest: Manifest, folder: str | Path, *, scheduler: str | Non
             for fut in as_completed(futures):
                 result = fut.result()
                 cache.put(futures[fut], result)
+                results[futures[fut]] = result
                 done += 1
                 failed += result["status"] == "failed"
                 fut.release()
                 mem = max(mem, _worker_memory_mib(client))
                 if progress:
                     progress(done, failed, len(jobs), cached)
-    write_tables(out, jobs, keys, cache)
+    write_tables(out, jobs, keys, results)
     res = CampaignResult(len(todo), cached, failed, time.perf_counter() - t0, n_workers, out,
                          mem)
     (out / "summary.json").write_text(json.dumps({
@@ -143,14 +145,14 @@ def run_campaign(manifest: Manifest, folder: str | Path, *, scheduler: str | Non
     return res
 
 
-def write_tables(out: Path, jobs: list[Job], keys: list[str], cache: Cache) -> None:
-    """``flights.parquet``, ``phases.parquet`` and ``flights/<name>.json`` from the cache."""
+def write_tables(out: Path, jobs: list[Job], keys: list[str],
+                 results: dict[str, dict[str, Any]]) -> None:
+    """``flights.parquet``, ``phases.parquet`` and ``flights/<name>.json`` from the results
+    (cached or computed now), by cache key."""
     (out / "flights").mkdir(parents=True, exist_ok=True)
     flights, phases = [], []
     for job, key in zip(jobs, keys, strict=True):
-        r = cache.get(key)
-        if r is None:  # pragma: no cover - every job was computed or cached above
-            continue
+        r = results[key]
         flights.append({**r["flight"], "status": r["status"], "reason": r["reason"],
                         "seconds": r["seconds"], "cache_key": key})
         phases += r["phases"]
