@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import base64
 import json
-import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,9 +21,8 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from benchctl.errors import BenchctlError
+from benchctl.store.read import jsonable
 
 SCHEMA = "benchctl.report/1"
 DATA_ID = "benchctl-report-data"
@@ -131,22 +129,9 @@ class Report:
         return [b for s in self.sections for b in s.blocks]
 
 
-def plain(value: Any) -> Any:
-    """A JSON value: numpy scalars as Python numbers, NaN and infinities as None."""
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [plain(v) for v in value]
-    return value
-
-
 def shown(value: Any, fmt: str = "") -> str:
     """``value`` as the page shows it: ``-`` for None or NaN, numbers by ``fmt``."""
-    value = plain(value)
+    value = jsonable(value)
     if value is None:
         return "-"
     if isinstance(value, bool):
@@ -162,15 +147,15 @@ def report_data(report: Report) -> dict[str, Any]:
     """The JSON block: ``tables`` (key -> title, columns, units, rows) and ``values`` (key ->
     label -> value, unit) of every section, with the report's kind, title and source."""
     tables: dict[str, Any] = {}
-    values: dict[str, Any] = {"headline": {i.label: {"value": plain(i.value), "unit": i.unit}
+    values: dict[str, Any] = {"headline": {i.label: {"value": jsonable(i.value), "unit": i.unit}
                                            for i in report.headline}}
     for b in report.blocks():
         if isinstance(b, Table):
             tables[b.key] = {"title": b.title, "columns": [c.name for c in b.columns],
                              "units": [c.unit for c in b.columns],
-                             "rows": [plain(list(r)) for r in b.rows]}
+                             "rows": [jsonable(list(r)) for r in b.rows]}
         elif isinstance(b, Values):
-            values[b.key] = {i.label: {"value": plain(i.value), "unit": i.unit}
+            values[b.key] = {i.label: {"value": jsonable(i.value), "unit": i.unit}
                              for i in b.items}
     return {"schema": SCHEMA, "kind": report.kind, "title": report.title,
             "source": report.source, "created_utc": report.created_utc,
