@@ -49,16 +49,17 @@ GOAL = 0.85
 
 
 def generate(root: Path, n: int, duration_s: float) -> Path:
-    """The campaign in ``root`` (flights simulated on a local Dask cluster), reused when its
-    manifest already lists ``n`` flights of ``duration_s``."""
-    manifest = root / "campaign.toml"
-    truth = root / "truth.json"
-    if manifest.is_file() and truth.is_file():
-        t = json.loads(truth.read_text())
-        if len(t["flights"]) == n and t["flights"][0]["duration_s"] == duration_s:
-            return manifest
-    shutil.rmtree(root, ignore_errors=True)
+    """The campaign in ``root`` (flights simulated on a local Dask cluster); its logs reused
+    when its truth already lists ``n`` flights of ``duration_s`` (the generator is seeded),
+    the manifest and truth written anew."""
     flights = campaign_flights(n, duration_s=duration_s)
+    truth = root / "truth.json"
+    if truth.is_file():
+        t = json.loads(truth.read_text())
+        if len(t["flights"]) == n and t["flights"][0]["duration_s"] == duration_s and all(
+                (root / "logs" / f"{f.name}.csv").is_file() for f in flights):
+            return write_manifest(root, flights)
+    shutil.rmtree(root, ignore_errors=True)
     from dask.distributed import Client, LocalCluster
 
     (root / "logs").mkdir(parents=True)
@@ -103,6 +104,13 @@ def main() -> int:
     print(f"worker memory (the scheduler's view, after each flight): max "
           f"{res.max_worker_memory_mib:.0f} MiB")
     flights = pd.read_parquet(out / "flights.parquet")
+    print("each worker's resident memory (its own, after its flights in the order they "
+          "finished): after the 5th, after the last, peak (MiB)")
+    for pid, w in flights.groupby("worker_pid", sort=True):
+        w = w.sort_values("finished_unix_s")
+        rss = w["worker_rss_mib"].to_numpy(float)
+        print(f"  worker {int(pid)}: {len(w)} flights, {rss[min(4, len(rss) - 1)]:.0f} -> "
+              f"{rss[-1]:.0f} MiB, peak {w['worker_peak_rss_mib'].max():.0f} MiB")
     truth = json.loads((root / "truth.json").read_text())
     t = truth_table(flights, truth)
     print("wind field against the truth, per altitude band (m): flights, RMSE, max, "

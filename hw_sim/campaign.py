@@ -138,14 +138,21 @@ def write_flight(spec: FlightSpec, folder: Path) -> Path:
 
 def write_manifest(folder: str | Path, flights: list[FlightSpec],
                    field: WindFieldTruth | None = None) -> Path:
-    """Each aircraft's TOML (``aircraft/``), the truth (``truth.json``: the field and every
-    flight's spec) and ``campaign.toml``, the manifest ``benchctl campaign run --manifest``
-    reads, for flights whose logs are (or will be) in ``logs/``; returns the manifest."""
+    """Each aircraft's TOML (``aircraft/``), the truth (``truth.json``: the field, every
+    flight's spec, and each aircraft's polar and the pitot's true airspeed scale) and
+    ``campaign.toml``, the manifest ``benchctl campaign run --manifest`` reads (with the
+    receiver's GPS latency as its wind option), for flights whose logs are (or will be) in
+    ``logs/``; returns the manifest."""
     root = Path(folder)
     (root / "aircraft").mkdir(parents=True, exist_ok=True)
     planes = sorted({f.aircraft for f in flights})
+    sensors = SimConfig().sensors
+    # the receiver's velocity latency, as a user states it from the receiver's data sheet:
+    # left at the filter's 0 s, the 0.1 s lag biased every flight's pitot scale by 1.2 %
+    # (3 sigma; 0.9734 against 1 / 1.04 = 0.9615 on f000) and its polar by about 2.5 %
     lines = ['[campaign]', 'name = "simulated campaign (hw_sim.campaign)"',
-             'analyses = ["info", "wind", "aero"]', '']
+             'analyses = ["info", "wind", "aero"]', '', '[wind]',
+             f'gps_latency_s = {sensors.gps_latency_s:g}', '']
     for name in planes:
         (root / "aircraft" / f"{name}.toml").write_text(
             aircraft_toml(SimConfig(airframe=AIRCRAFT[name])), encoding="utf-8")
@@ -155,6 +162,10 @@ def write_manifest(folder: str | Path, flights: list[FlightSpec],
                   f'start_s = {f.start_s:g}', '']
     truth = {"field": dataclasses.asdict(field or WindFieldTruth()),
              "home_alt_m": SimConfig().home_alt_m,  # altitudes above are above this ground
+             "aircraft": {name: {**dataclasses.asdict(AIRCRAFT[name].polar),
+                                 "mass_kg": AIRCRAFT[name].mass_kg,
+                                 "airspeed_scale": 1.0 / sensors.pitot_scale}
+                          for name in planes},
              "flights": [dataclasses.asdict(f) for f in flights]}
     (root / "truth.json").write_text(json.dumps(truth, indent=1), encoding="utf-8")
     manifest = root / "campaign.toml"

@@ -92,12 +92,56 @@ def test_campaign_tables_meet_the_truth_and_record_the_failure(campaign: dict,
         assert err < 0.3, (name, err)
         assert err < 4 * np.hypot(row["wind_n_std_m_s"], row["wind_e_std_m_s"]) + 0.05
         assert np.isfinite(row["cd0"]) and row["cd0_std"] > 0
+    ok = flights[flights["status"] == "ok"]
+    assert ok["worker_pid"].nunique() == 2  # both workers ran flights; none in this process
+    assert os.getpid() not in set(ok["worker_pid"])
+    assert (ok["worker_rss_mib"] > 50).all() and (ok["worker_rss_mib"] < 2048).all()
+    assert (ok["worker_peak_rss_mib"] >= ok["worker_rss_mib"]).all()
     phases = pd.read_parquet(first_run["out"] / "phases.parquet")
     assert set(phases["flight"]) == set(truth)
     assert phases["altitude_m"].between(400, 1000).all()  # MSL: home 450 m + 120..400 m
     assert phases["campaign_t_s"].notna().all()
     one = json.loads((first_run["out"] / "flights" / "f000.json").read_text())
     assert one["status"] == "ok" and len(one["phases"]) == (phases["flight"] == "f000").sum()
+
+
+_MEMORY_SCRIPT = """
+import json, sys
+from benchctl.campaign.analyse import analyse_flight
+from benchctl.campaign.manifest import load_manifest
+from benchctl.campaign.run import jobs_of
+from estimation.logs import read
+jobs = [j for j in jobs_of(load_manifest(sys.argv[1])) if j.flight != "broken"]
+kept, out = [], []
+for i in range(8):
+    r = analyse_flight(jobs[i % len(jobs)])
+    assert r["status"] == "ok", r["reason"]
+    if sys.argv[2] == "keep":  # the fault the check must see: each flight's frame kept
+        kept.append(read(jobs[i % len(jobs)].log))
+    out.append(r["flight"]["worker_rss_mib"])
+frame = read(jobs[0].log).memory_usage(deep=True).sum() / 2**20
+print(json.dumps({"rss": out, "frame_mib": frame}))
+"""
+
+
+def _rss_after_each_flight(manifest: Path, mode: str) -> dict:
+    r = subprocess.run([sys.executable, "-c", _MEMORY_SCRIPT, str(manifest), mode],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.timeout(600)
+def test_a_workers_memory_stops_growing_after_its_first_flights(campaign: dict) -> None:
+    """The worker's task, eight flights one after the other in one process: from the third
+    to the eighth its resident memory grows by less than half of one log's frame (measured
+    here: 0.1 MiB against a 2.9 MiB frame). The same check with every frame kept (the fault
+    the issue names) sees at least two frames' growth over those five flights."""
+    clean = _rss_after_each_flight(campaign["manifest"], "clean")
+    frame = clean["frame_mib"]
+    assert clean["rss"][-1] - clean["rss"][2] < 0.5 * frame, clean
+    leaky = _rss_after_each_flight(campaign["manifest"], "keep")
+    assert leaky["rss"][-1] - leaky["rss"][2] > 2 * frame, leaky
 
 
 @pytest.mark.timeout(900)
@@ -181,8 +225,10 @@ def test_the_same_command_runs_on_a_separately_started_scheduler(campaign: dict,
             p.wait(timeout=30)
     s = json.loads((out / "summary.json").read_text())
     assert (s["workers"], s["computed"], s["scheduler"]) == (2, N_FLIGHTS + 1, addr)
-    a = pd.read_parquet(out / "flights.parquet").drop(columns=["seconds"])
-    b = pd.read_parquet(first_run["out"] / "flights.parquet").drop(columns=["seconds"])
+    # the results, without where and how fast they were computed
+    where = ["seconds", "finished_unix_s", "worker_pid", "worker_rss_mib", "worker_peak_rss_mib"]
+    a = pd.read_parquet(out / "flights.parquet").drop(columns=where)
+    b = pd.read_parquet(first_run["out"] / "flights.parquet").drop(columns=where)
     pd.testing.assert_frame_equal(a, b)
 
 
@@ -215,6 +261,16 @@ def test_campaign_report_holds_the_tables_and_the_truth(campaign: dict, first_ru
     assert (bands["rmse"] < 0.3).all()
     polar = table_frame(data, "polar_per_aircraft")
     assert set(polar["aircraft"]) == {f.aircraft for f in campaign["flights"]}
+    # the generator's polar beside the pooled one, within 4 pooled SE and (1 or 2 flights of
+    # 150 s per aircraft, errors measured 0.4-1.5 %) 10 % for CD0 and k, 2 % for the pitot
+    # scale (measured 0.4-0.8 %; the 200 flights of the benchmark resolve its 0.6 % bias)
+    true = campaign["truth"]["aircraft"]
+    for r in polar.itertuples():
+        assert r.truth == true[r.aircraft][r.parameter]
+        assert r.error_pct == pytest.approx(100 * (r.pooled - r.truth) / r.truth)
+        if r.parameter in ("airspeed_scale", "cd0", "k"):
+            assert abs(r.error_per_se) < 4, r
+            assert abs(r.error_pct) < (2 if r.parameter == "airspeed_scale" else 10), r
     assert "failed: broken:" in html.read_text()
 
 

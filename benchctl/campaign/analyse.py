@@ -11,6 +11,7 @@ campaign. The analyses are the library's own (:func:`estimation.logs.read`,
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -113,9 +114,32 @@ def _phase_rows(job: Job, phases: pd.DataFrame, alt: np.ndarray, t: np.ndarray
     return rows
 
 
+def _worker_state() -> dict[str, float]:
+    """Where and when a flight finished, and the memory of the process that ran it (MiB):
+    ``worker_pid``, ``finished_unix_s``, ``worker_rss_mib`` (the resident set now) and
+    ``worker_peak_rss_mib`` (its peak since the process started; psutil's ``peak_wset`` on
+    Windows, ``ru_maxrss`` elsewhere)."""
+    import psutil
+
+    info = psutil.Process().memory_info()
+    peak = getattr(info, "peak_wset", None)
+    if peak is None:
+        import resource
+        import sys
+
+        scale = 1 if sys.platform == "darwin" else 1024  # bytes on macOS, KiB on Linux
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
+    return {"worker_pid": os.getpid(), "finished_unix_s": time.time(),
+            "worker_rss_mib": info.rss / 2**20, "worker_peak_rss_mib": peak / 2**20}
+
+
 def analyse_flight(job: Job) -> dict[str, Any]:
     """The flight's result: ``status`` ("ok" or "failed"), ``flight`` (its row), ``phases``
-    (a row per glide, cruise leg and turn), ``reason`` (a failure's one line), ``seconds``."""
+    (a row per glide, cruise leg and turn), ``reason`` (a failure's one line), ``seconds``.
+
+    The flight's row ends with the process's memory after it (:func:`_worker_state`): over a
+    campaign, a worker's ``worker_peak_rss_mib`` stops growing after its first flights when
+    nothing of a flight outlives its row."""
     t0 = time.perf_counter()
     row: dict[str, Any] = {"flight": job.flight, "aircraft": job.aircraft, "log": job.log,
                            "start_s": job.start_s}
@@ -136,6 +160,7 @@ def analyse_flight(job: Job) -> dict[str, Any]:
         if "aero" in job.analyses and job.aircraft_file is not None:
             _aero(log, job, wind, row)
         del log, wind  # nothing of the frames outlives the rows
+        row.update(_worker_state())
     except Exception as exc:
         reason = " ".join(str(exc).split()) or type(exc).__name__
         return {"status": "failed", "flight": row, "phases": [],

@@ -58,21 +58,40 @@ def pooled(x: np.ndarray, s: np.ndarray) -> tuple[float, float, float, int]:
     return m, float(np.sum(w) ** -0.5), chi2, int(x.size)
 
 
-def polar_table(flights: pd.DataFrame) -> Table:
+POLAR_PARAMETERS = ("cd0", "k", "cl0", "cla_per_rad", "airspeed_scale")
+
+
+def polar_table(flights: pd.DataFrame, truth: dict[str, Any] | None = None) -> Table:
+    """Each aircraft's polar parameters (and the pitot's airspeed scale) pooled over its
+    flights (:func:`pooled`); with the generator's truth (``truth["aircraft"]``), the true
+    value, the error in percent and in pooled standard errors."""
+    true = (truth or {}).get("aircraft") or {}
     rows = []
     if "cd0" in flights:
         for name, g in flights[flights["status"] == "ok"].groupby("aircraft"):
-            for p in ("cd0", "k", "cl0", "cla_per_rad"):
-                if p in g:
+            for p in POLAR_PARAMETERS:
+                if p in g and f"{p}_std" in g:
                     m, se, chi2, n = pooled(g[p].to_numpy(float),
                                             g[f"{p}_std"].to_numpy(float))
-                    rows.append((name, p, n, m, se, chi2, float(g[p].std())))
-    return Table("polar_per_aircraft", "Polar per aircraft (pooled over its flights)", (
+                    row: tuple[Any, ...] = (name, p, n, m, se, chi2, float(g[p].std()))
+                    if true:
+                        t = true.get(name, {}).get(p)
+                        row += (t, None if t is None else 100 * (m - t) / t,
+                                None if t is None or not se > 0 else (m - t) / se)
+                    rows.append(row)
+    cols: tuple[Column, ...] = (
         Column("aircraft"), Column("parameter"), Column("flights", fmt="d"),
         Column("pooled", fmt=".5f"), Column("pooled_se", fmt=".5f"),
-        Column("chi2_per_dof", fmt=".2f"), Column("flight_spread_std", fmt=".5f")),
-        tuple(rows), note="pooled: inverse-variance weighted mean of the flights' estimates; "
-        "chi2/dof near 1: the flights agree within their bounds.")
+        Column("chi2_per_dof", fmt=".2f"), Column("flight_spread_std", fmt=".5f"))
+    if true:
+        cols += (Column("truth", fmt=".5f"), Column("error_pct", "%", "+.2f"),
+                 Column("error_per_se", fmt="+.1f"))
+    return Table("polar_per_aircraft", "Polar per aircraft (pooled over its flights)", cols,
+                 tuple(rows), note="pooled: inverse-variance weighted mean of the flights' "
+                 "estimates; chi2/dof near 1: the flights agree within their bounds"
+                 + ("; error: pooled - truth, in % of the truth and in pooled standard "
+                    "errors (beyond about 3: a bias common to the flights)" if true else "")
+                 + ".")
 
 
 def truth_table(flights: pd.DataFrame, truth: dict[str, Any]) -> Table:
@@ -122,9 +141,10 @@ def campaign_report(folder: str | Path, wind_png: bytes, polar_png: bytes,
                     "wind_field", "Wind of every phase by altitude and campaign time", wind_png,
                     "Bars 1 sigma (the phase's mean reported bound)."),
                     *([truth_table(flights, truth)] if truth else []))),
-                Section("Polar per aircraft", (polar_table(flights), Figure(
+                Section("Polar per aircraft", (polar_table(flights, truth), Figure(
                     "polars", "CD0 and k of each flight by aircraft", polar_png,
-                    "Bars 1 sigma.")))]
+                    "Bars 1 sigma" + ("; dashed: the simulator's polar." if truth else ".")
+                    )))]
     ok = flights[flights["status"] == "ok"]
     headline = items(("flights", len(flights)), ("failed", len(failed)),
                      ("phases", len(phases)),

@@ -57,10 +57,23 @@ def jobs_of(manifest: Manifest) -> list[Job]:
     return out
 
 
-#: Dask settings of the local cluster: no statistical profiler in the workers (it sampled the
-#: analysis thread every 10 ms and made each flight about 17 % slower, 5.48 -> 4.56 s on 12
-#: ten-minute flights)
-LOCAL_CONFIG = {"distributed.worker.profile.enabled": False}
+#: Dask settings of the local cluster's workers:
+#:
+#: - no statistical profiler (it sampled the analysis thread every 10 ms and made each flight
+#:   about 17 % slower, 5.48 -> 4.56 s on 12 ten-minute flights);
+#: - the nanny's environment without distributed's default ``MALLOC_TRIM_THRESHOLD_=65536``:
+#:   setting any glibc malloc threshold turns off glibc's dynamic mmap threshold (mallopt(3)),
+#:   so every array over 128 KiB (a 10-minute log's column is 470 KiB) is mapped and unmapped
+#:   afresh, page faults and zeroing included. In two plain processes, that variable alone
+#:   made a flight 24 % slower (3.49 -> 4.31 s, 16 flights). The worker's memory stays
+#:   bounded without it: glibc reuses the freed blocks for the next flight (the RSS after
+#:   each flight is in the flights table, ``worker_rss_mib``).
+#: - one BLAS / OpenMP thread per worker process (distributed's own default, kept).
+LOCAL_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ": {
+        "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1},
+}
 
 
 def _client(scheduler: str | None, workers: int | None) -> Any:

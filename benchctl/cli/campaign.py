@@ -121,7 +121,7 @@ def report_cli(args: argparse.Namespace) -> int:
         tf = pd.DataFrame(truth["flights"])
         tf["altitude_m"] += float(truth.get("home_alt_m", 0.0))
     wind_png = png_of(lambda p: plot_wind_field(phases, p, tf))
-    polar_png = png_of(lambda p: plot_polars(flights, p))
+    polar_png = png_of(lambda p: plot_polars(flights, p, (truth or {}).get("aircraft")))
     path = write_report(campaign_report(args.folder, wind_png, polar_png, truth), out)
     print(f"report: {path}")
     return 0

@@ -47,8 +47,10 @@ def plot_wind_field(phases: pd.DataFrame, path: str | Path,
     return save_figure(fig, path)
 
 
-def plot_polars(flights: pd.DataFrame, path: str | Path) -> Path:
-    """CD0 and k of every flight, grouped by aircraft, with their 1-sigma bounds."""
+def plot_polars(flights: pd.DataFrame, path: str | Path,
+                truth: dict[str, dict[str, float]] | None = None) -> Path:
+    """CD0 and k of every flight, grouped by aircraft, with their 1-sigma bounds; each
+    aircraft's true value (``truth[aircraft]["cd0"]``, the generator's) dashed where given."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,6 +65,10 @@ def plot_polars(flights: pd.DataFrame, path: str | Path) -> Path:
             g = ok[ok["aircraft"] == name]
             x = i + np.linspace(-0.25, 0.25, len(g)) if len(g) > 1 else np.array([i])
             ax.errorbar(x, g[p], yerr=g[f"{p}_std"], fmt="o", ms=4, capsize=2, label=name)
+            t = (truth or {}).get(name, {}).get(p)
+            if t is not None:
+                ax.hlines(t, i - 0.35, i + 0.35, colors="k", linestyles="--",
+                          lw=1.5, label="simulator" if i == 0 else None)
         ax.set_xticks(range(len(planes)), planes)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
