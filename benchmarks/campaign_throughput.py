@@ -14,8 +14,9 @@
 4. Efficiency ``S / (cores * W)``: the campaign's throughput over the cores' sum of
    single-core throughputs (goal 0.85); then a second campaign run on the same folder
    (everything cached: the time of doing nothing).
-5. The wind field against the generator's truth, per altitude band of 100 m: the RMSE of each
-   flight's mean horizontal wind.
+5. The wind field against the generator's truth, per band of 100 m of height above ground:
+   the RMSE of each phase's mean horizontal wind against the field at the phase's height;
+   and each aircraft's pooled polar against the simulator's.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchctl.campaign.analyse import analyse_flight  # noqa: E402
 from benchctl.campaign.manifest import load_manifest  # noqa: E402
-from benchctl.campaign.report import truth_table  # noqa: E402
+from benchctl.campaign.report import phase_truth, polar_table, truth_table  # noqa: E402
 from benchctl.campaign.run import jobs_of, run_campaign  # noqa: E402
 from hw_sim.campaign import campaign_flights, write_flight, write_manifest  # noqa: E402
 
@@ -112,14 +113,19 @@ def main() -> int:
         print(f"  worker {int(pid)}: {len(w)} flights, {rss[min(4, len(rss) - 1)]:.0f} -> "
               f"{rss[-1]:.0f} MiB, peak {w['worker_peak_rss_mib'].max():.0f} MiB")
     truth = json.loads((root / "truth.json").read_text())
-    t = truth_table(flights, truth)
-    print("wind field against the truth, per altitude band (m): flights, RMSE, max, "
-          "typical 1 sigma (m/s)")
-    for row in t.rows:
-        print(f"  {row[0]:>8} {row[1]:4d} {row[2]:7.3f} {row[3]:7.3f} {row[4]:7.3f}")
-    e = np.hypot(*(flights[c].to_numpy(float) - pd.DataFrame(truth["flights"])[c].to_numpy()
-                   for c in ("wind_n_m_s", "wind_e_m_s")))
-    print(f"all flights: RMSE {np.sqrt(np.mean(e**2)):.3f} m/s")
+    phases = pd.read_parquet(out / "phases.parquet")
+    print("wind field against the truth, per band of height above ground (m): phases, "
+          "flights, RMSE, max, typical 1 sigma (m/s)")
+    for row in truth_table(phases, truth).rows:
+        print(f"  {row[0]:>8} {row[1]:5d} {row[2]:4d} {row[3]:7.3f} {row[4]:7.3f} "
+              f"{row[5]:7.3f}")
+    p = phase_truth(phases, truth).dropna(subset=["est_wind_n_m_s"])
+    e = np.hypot(p["est_wind_n_m_s"] - p["wind_n_m_s"], p["est_wind_e_m_s"] - p["wind_e_m_s"])
+    print(f"all {len(p)} phases: RMSE {np.sqrt(np.mean(e**2)):.3f} m/s")
+    print("polar per aircraft against the simulator's (pooled over its flights):")
+    for row in polar_table(flights, truth).rows:
+        print(f"  {row[0]} {row[1]:>14}: {row[3]:.5f} +- {row[4]:.5f} (truth {row[7]:.5f}: "
+              f"{row[8]:+.2f} %, {row[9]:+.1f} SE; chi2/dof {row[5]:.2f})")
     return 0
 
 

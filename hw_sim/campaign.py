@@ -11,10 +11,10 @@ a linear shear with height and a steady veer with time: the simplest field with 
 dependences, so that a campaign's per-altitude and per-time estimates have a truth to meet.
 Each flight (:func:`campaign_flights`) flies the default plan's manoeuvres (glides, level legs,
 climbs, circles; :data:`hw_sim.flight.DEFAULT_PLAN`, without its thermal, with a climb before
-and after the circles) repeated to its duration, at its own start altitude, in the constant wind
-``w_h(t_mid, h_start)`` of its middle time and start altitude (the flight simulator's wind is
-constant within a flight; the flight's altitude moves by tens of metres, so the truth of a
-flight is that one vector).
+and after the circles) repeated to its duration, from its own start altitude, in the field of
+its middle time: ``w_h(t_mid, h)`` at every height ``h`` it flies through (a 10-minute flight
+climbs 150-460 m; the simulator's wind shear, :class:`hw_sim.flight.WindSpec`), the veer
+within the flight left out (under 2 degrees either side of its middle).
 Aircraft differ in mass and polar (:data:`AIRCRAFT`). :func:`write_campaign` writes each log
 (canonical CSV), each aircraft's TOML, the truth table and a campaign manifest
 (:func:`write_manifest`).
@@ -52,6 +52,14 @@ class WindFieldTruth:
         ``h_m``."""
         n = self.north0_m_s + self.shear_n_per_m * (h_m - self.h0_m)
         e = self.east0_m_s + self.shear_e_per_m * (h_m - self.h0_m)
+        return self._rotated(t_s, n, e)
+
+    def shear_at(self, t_s: float) -> tuple[float, float]:
+        """The shear ``d w_h / dh`` (north, east; (m/s)/m) at campaign time ``t_s``: the
+        height gradient, veered with the wind."""
+        return self._rotated(t_s, self.shear_n_per_m, self.shear_e_per_m)
+
+    def _rotated(self, t_s: float, n: float, e: float) -> tuple[float, float]:
         a = math.radians(self.veer_deg_per_h * t_s / 3600.0)
         return n * math.cos(a) - e * math.sin(a), n * math.sin(a) + e * math.cos(a)
 
@@ -69,7 +77,10 @@ AIRCRAFT: dict[str, Airframe] = {
 @dataclass(frozen=True)
 class FlightSpec:
     """One flight of the campaign: its name, aircraft, seed, campaign start time (s),
-    start altitude (m), duration (s), and the wind it flies in (the truth)."""
+    start altitude (m above ground), duration (s), and the wind it flies in (the truth): the
+    field's at its middle time, ``wind`` at the start altitude and the shear with height
+    there (:meth:`wind_at`; the veer within one flight, under 2 degrees either side of its
+    middle for 10 minutes, is left out)."""
 
     name: str
     aircraft: str
@@ -79,6 +90,13 @@ class FlightSpec:
     duration_s: float
     wind_n_m_s: float
     wind_e_m_s: float
+    shear_n_per_s: float = 0.0
+    shear_e_per_s: float = 0.0
+
+    def wind_at(self, height_m: float) -> tuple[float, float]:
+        """The flight's horizontal wind (north, east; m/s) at a height above ground."""
+        dh = height_m - self.altitude_m
+        return self.wind_n_m_s + self.shear_n_per_s * dh, self.wind_e_m_s + self.shear_e_per_s * dh
 
     def plan(self) -> Plan:
         """The default plan's manoeuvres, without the thermal and with a climb before and
@@ -99,7 +117,8 @@ class FlightSpec:
         return dataclasses.replace(
             DEFAULT_PLAN, name=f"campaign flight {self.name}",
             start_altitude_agl_m=self.altitude_m, phases=tuple(phases),
-            wind=WindSpec(north_m_s=self.wind_n_m_s, east_m_s=self.wind_e_m_s))
+            wind=WindSpec(north_m_s=self.wind_n_m_s, east_m_s=self.wind_e_m_s,
+                          shear_n_per_s=self.shear_n_per_s, shear_e_per_s=self.shear_e_per_s))
 
 
 def campaign_flights(n: int, field: WindFieldTruth | None = None, duration_s: float = 600.0,
@@ -110,7 +129,7 @@ def campaign_flights(n: int, field: WindFieldTruth | None = None, duration_s: fl
     """``n`` flights, one every ``spacing_s`` of campaign time, the aircraft in turn, start
     altitudes drawn uniformly in ``altitudes_m`` (seeded; from 120 m, since the heavy
     ``glider-b`` sinks to about 30 m above ground from an 80 m start), each in the field's
-    wind at its middle time and start altitude."""
+    wind at its middle time, sheared with height as the field is."""
     if n < 1 or duration_s <= 0 or spacing_s <= 0:
         raise ValueError("n must be >= 1, duration_s and spacing_s > 0")
     unknown = [a for a in aircraft if a not in AIRCRAFT]
@@ -123,8 +142,9 @@ def campaign_flights(n: int, field: WindFieldTruth | None = None, duration_s: fl
     for k in range(n):
         t0, h = k * spacing_s, round(float(heights[k]), 1)
         wn, we = f.at(t0 + duration_s / 2, h)
+        sn, se = f.shear_at(t0 + duration_s / 2)
         out.append(FlightSpec(f"f{k:03d}", aircraft[k % len(aircraft)], seed * 100_000 + k, t0,
-                              h, duration_s, wn, we))
+                              h, duration_s, wn, we, sn, se))
     return out
 
 

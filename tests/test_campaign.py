@@ -20,6 +20,7 @@ import pandas as pd
 import pytest
 
 from benchctl.campaign.manifest import load_manifest
+from benchctl.campaign.report import phase_truth
 from benchctl.errors import BenchctlError
 from hw_sim.campaign import WindFieldTruth, campaign_flights, write_campaign
 from tests.test_cli import bc, one_line_error
@@ -61,8 +62,13 @@ def test_generator_is_deterministic_and_its_wind_is_the_field() -> None:
     assert a == b and campaign_flights(5, seed=2) != a
     f = WindFieldTruth()
     for s in a:
-        assert (s.wind_n_m_s, s.wind_e_m_s) == f.at(s.start_s + s.duration_s / 2, s.altitude_m)
+        mid = s.start_s + s.duration_s / 2
+        assert (s.wind_n_m_s, s.wind_e_m_s) == f.at(mid, s.altitude_m)
+        for h in (50.0, 700.0):  # the flight's wind at any height is the field's at mid-time
+            assert s.wind_at(h) == pytest.approx(f.at(mid, h), abs=1e-12)
         assert sum(p.duration_s for p in s.plan().phases) == pytest.approx(s.duration_s)
+        w = s.plan().wind  # what the simulator flies in
+        assert (w.shear_n_per_s, w.shear_e_per_s) == (s.shear_n_per_s, s.shear_e_per_s) != (0, 0)
     # the field: shear with height, veer with time (20 deg/h: a quarter turn in 4.5 h)
     n0, e0 = f.at(0.0, f.h0_m)
     assert (n0, e0) == (f.north0_m_s, f.east0_m_s)
@@ -85,13 +91,16 @@ def test_campaign_tables_meet_the_truth_and_record_the_failure(campaign: dict,
     for name, t in truth.items():
         row = flights.loc[name]
         assert row["status"] == "ok" and row["aircraft"] == t["aircraft"]
-        err = np.hypot(row["wind_n_m_s"] - t["wind_n_m_s"], row["wind_e_m_s"] - t["wind_e_m_s"])
-        # no turbulence: the SR-UKF's mean wind within 0.3 m/s of the generator's (the
-        # default simulated flight's error is 0.04 m/s calm, README); and within 4 of its
-        # own reported 1-sigma bounds
-        assert err < 0.3, (name, err)
-        assert err < 4 * np.hypot(row["wind_n_std_m_s"], row["wind_e_std_m_s"]) + 0.05
         assert np.isfinite(row["cd0"]) and row["cd0_std"] > 0
+    # every phase's mean wind against the field at the phase's height (the flights climb
+    # 150-500 m through the shear): no turbulence, so within 0.3 m/s (measured 0.02-0.14)
+    # and within 3 of its own reported 1-sigma bound (about 0.3 m/s)
+    p = phase_truth(pd.read_parquet(first_run["out"] / "phases.parquet"), campaign["truth"])
+    err = np.hypot(p["est_wind_n_m_s"] - p["wind_n_m_s"], p["est_wind_e_m_s"] - p["wind_e_m_s"])
+    assert set(p["flight"]) == set(truth) and len(p) > 4 * N_FLIGHTS
+    assert p["height_m"].max() - p["height_m"].min() > 200  # through the shear
+    assert (err < 0.3).all(), p.assign(err=err)
+    assert (err < 3 * np.hypot(p["est_wind_n_std_m_s"], p["est_wind_e_std_m_s"])).all()
     ok = flights[flights["status"] == "ok"]
     assert ok["worker_pid"].nunique() == 2  # both workers ran flights; none in this process
     assert os.getpid() not in set(ok["worker_pid"])
@@ -109,6 +118,7 @@ _MEMORY_SCRIPT = """
 import json, sys
 from benchctl.campaign.analyse import analyse_flight
 from benchctl.campaign.manifest import load_manifest
+from benchctl.campaign.report import phase_truth
 from benchctl.campaign.run import jobs_of
 from estimation.logs import read
 jobs = [j for j in jobs_of(load_manifest(sys.argv[1])) if j.flight != "broken"]
@@ -257,7 +267,9 @@ def test_campaign_report_holds_the_tables_and_the_truth(campaign: dict, first_ru
     np.testing.assert_array_equal(t["wind_n_m_s"].to_numpy(float),  # NaN: the failed log
                                   flights["wind_n_m_s"].to_numpy(float))
     bands = table_frame(data, "wind_truth")
-    assert bands["flights"].sum() == N_FLIGHTS
+    phases = pd.read_parquet(first_run["out"] / "phases.parquet")
+    assert bands["phases"].sum() == phases["wind_n_m_s"].notna().sum()
+    assert bands["flights"].max() <= N_FLIGHTS and len(bands) >= 3  # 150-500 m: 3+ bands
     assert (bands["rmse"] < 0.3).all()
     polar = table_frame(data, "polar_per_aircraft")
     assert set(polar["aircraft"]) == {f.aircraft for f in campaign["flights"]}

@@ -346,6 +346,26 @@ def test_thermal_profile_and_drift() -> None:
     assert th.updraft(130.0, -10.0, 20.0, 3.0, 4.0) == pytest.approx(2.0)  # drifted 10 s
 
 
+def test_sheared_wind_follows_the_height_and_the_air_data_follow_it() -> None:
+    """A climb of tens of metres through a shear of 0.01 and -0.005 (m/s)/m: every row's
+    truth wind is the spec's at that row's height (no turbulence), and the air-relative
+    velocity is taken against it (the strapdown test's air-data check, here in a shear)."""
+    h0 = 100.0
+    plan = Plan(start_altitude_agl_m=h0, wind=WindSpec(north_m_s=-1.0, east_m_s=2.0,
+                                                       shear_n_per_s=0.01,
+                                                       shear_e_per_s=-0.005),
+                phases=(Phase("climb", 40.0, airspeed_m_s=12.0, throttle=0.9),
+                        Phase("glide", 20.0, airspeed_m_s=12.0)))
+    tr = simulate(plan, SimConfig(dt_s=DT), seed=2).truth
+    dh = -tr["pos_d_m"].to_numpy() - h0  # height above ground minus the start's
+    assert dh.max() > 30.0  # the climb goes through the shear
+    np.testing.assert_allclose(tr["wind_n"], -1.0 + 0.01 * dh, atol=1e-12)
+    np.testing.assert_allclose(tr["wind_e"], 2.0 - 0.005 * dh, atol=1e-12)
+    vb = _rot(tr).inv().apply(tr[["vn", "ve", "vd"]].to_numpy()
+                              - tr[["wind_n", "wind_e", "wind_d"]].to_numpy())
+    assert np.allclose(np.linalg.norm(vb, axis=1), tr["airspeed_m_s"], atol=1e-9)
+
+
 # ------------------------------------------------------------------------- aero polar
 
 
@@ -394,6 +414,8 @@ def test_plan_toml_round_trip(tmp_path: Path) -> None:
      "phase[2].throttle: required for a climb phase"),
     ('[wind]\nturbulence = "extreme"\n[[phase]]\nkind = "glide"\nairspeed_m_s = 12\n'
      'duration_s = 5', "wind.turbulence: must be one of"),
+    ('[wind]\nshear_n_per_s = 0.5\n[[phase]]\nkind = "glide"\nairspeed_m_s = 12\n'
+     'duration_s = 5', "wind.shear_n_per_s: must be within [-0.1, 0.1]"),
     ("[[phase]]\nkind = glide", "TOML syntax error"),
     ("name = 'no phases'", "phase: a plan needs at least one"),
     ('[[phase]]\nkind = "glide"\nairspeed_m_s = 6.5\nduration_s = 5',

@@ -94,26 +94,50 @@ def polar_table(flights: pd.DataFrame, truth: dict[str, Any] | None = None) -> T
                  + ".")
 
 
-def truth_table(flights: pd.DataFrame, truth: dict[str, Any]) -> Table:
-    """The horizontal wind error of each flight's mean against the generator's truth, its
-    RMSE per altitude band of ``BAND_M``."""
+def phase_truth(phases: pd.DataFrame, truth: dict[str, Any]) -> pd.DataFrame:
+    """The generator's wind at every phase (:mod:`hw_sim.campaign`'s ``truth.json``): its
+    flight's wind at the start altitude plus the shear times the phase's height above that,
+    ``w + s (h_phase - h_start)`` with ``h_phase`` the phase's mean altitude less the
+    ground's (``home_alt_m``; the field is linear in height, so this is also the phase's
+    mean truth). Columns: the phase's ``flight``, ``altitude_m`` (the logs' datum),
+    ``height_m`` (above ground), ``campaign_t_s``, ``wind_n_m_s``, ``wind_e_m_s``, and the
+    phase's estimate as ``est_*``."""
     t = pd.DataFrame(truth["flights"]).rename(columns={"name": "flight"})
-    m = flights.merge(t[["flight", "altitude_m", "wind_n_m_s", "wind_e_m_s"]], on="flight",
-                      suffixes=("", "_true"))
-    m = m[m["status"] == "ok"]
-    err = np.hypot(m["wind_n_m_s"] - m["wind_n_m_s_true"], m["wind_e_m_s"] - m["wind_e_m_s_true"])
-    band = (m["altitude_m_true"] // BAND_M) * BAND_M
+    for c in ("shear_n_per_s", "shear_e_per_s"):  # a truth written before the shear
+        if c not in t:
+            t[c] = 0.0
+    m = phases.merge(t[["flight", "altitude_m", "wind_n_m_s", "wind_e_m_s", "shear_n_per_s",
+                        "shear_e_per_s"]], on="flight", suffixes=("", "_start"))
+    h = m["altitude_m"] - float(truth.get("home_alt_m", 0.0))
+    dh = h - m["altitude_m_start"]
+    return pd.DataFrame({
+        "flight": m["flight"], "altitude_m": m["altitude_m"], "height_m": h,
+        "campaign_t_s": m.get("campaign_t_s"),
+        "wind_n_m_s": m["wind_n_m_s_start"] + m["shear_n_per_s"] * dh,
+        "wind_e_m_s": m["wind_e_m_s_start"] + m["shear_e_per_s"] * dh,
+        "est_wind_n_m_s": m["wind_n_m_s"], "est_wind_e_m_s": m["wind_e_m_s"],
+        "est_wind_n_std_m_s": m["wind_n_std_m_s"], "est_wind_e_std_m_s": m["wind_e_std_m_s"]})
+
+
+def truth_table(phases: pd.DataFrame, truth: dict[str, Any]) -> Table:
+    """The horizontal wind error of each phase's mean against the generator's wind there
+    (:func:`phase_truth`), its RMSE per band of ``BAND_M`` in height above ground."""
+    p = phase_truth(phases, truth).dropna(subset=["est_wind_n_m_s", "est_wind_e_m_s",
+                                                  "height_m"])
+    err = np.hypot(p["est_wind_n_m_s"] - p["wind_n_m_s"], p["est_wind_e_m_s"] - p["wind_e_m_s"])
+    sig = np.hypot(p["est_wind_n_std_m_s"], p["est_wind_e_std_m_s"])
     rows = []
-    for lo, e in err.groupby(band):
-        sig = np.hypot(m.loc[e.index, "wind_n_std_m_s"], m.loc[e.index, "wind_e_std_m_s"])
-        rows.append((f"{lo:.0f}-{lo + BAND_M:.0f}", len(e), float(np.sqrt(np.mean(e**2))),
-                     float(e.max()), float(np.mean(sig))))
-    return Table("wind_truth", "Wind field against the generator's truth, per altitude band", (
-        Column("band", "m"), Column("flights", fmt="d"), Column("rmse", "m/s", ".3f"),
-        Column("max", "m/s", ".3f"), Column("typical_1_sigma", "m/s", ".3f")), tuple(rows),
-        note="error: |estimated mean wind - true wind| (horizontal) of each flight; the "
-             "band by the flight's start altitude; 1 sigma: the flights' mean reported bound "
-             "(hypot of the north and east ones).")
+    for lo, e in err.groupby((p["height_m"] // BAND_M) * BAND_M):
+        rows.append((f"{lo:.0f}-{lo + BAND_M:.0f}", len(e),
+                     int(p.loc[e.index, "flight"].nunique()), float(np.sqrt(np.mean(e**2))),
+                     float(e.max()), float(np.mean(sig[e.index]))))
+    return Table("wind_truth", "Wind field against the generator's truth, per height band", (
+        Column("band", "m"), Column("phases", fmt="d"), Column("flights", fmt="d"),
+        Column("rmse", "m/s", ".3f"), Column("max", "m/s", ".3f"),
+        Column("typical_1_sigma", "m/s", ".3f")), tuple(rows),
+        note="error: |estimated mean wind - true wind| (horizontal) of each glide, cruise leg "
+             "and turn, the truth at the phase's mean height above ground; 1 sigma: the "
+             "phases' mean reported bound (hypot of the north and east ones).")
 
 
 def _flights_table(flights: pd.DataFrame) -> Table:
@@ -140,7 +164,7 @@ def campaign_report(folder: str | Path, wind_png: bytes, polar_png: bytes,
                 Section("Wind by altitude and time", (Figure(
                     "wind_field", "Wind of every phase by altitude and campaign time", wind_png,
                     "Bars 1 sigma (the phase's mean reported bound)."),
-                    *([truth_table(flights, truth)] if truth else []))),
+                    *([truth_table(phases, truth)] if truth else []))),
                 Section("Polar per aircraft", (polar_table(flights, truth), Figure(
                     "polars", "CD0 and k of each flight by aircraft", polar_png,
                     "Bars 1 sigma" + ("; dashed: the simulator's polar." if truth else ".")

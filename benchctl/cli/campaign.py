@@ -101,7 +101,7 @@ def run_campaign_cli(args: argparse.Namespace) -> int:
 def report_cli(args: argparse.Namespace) -> int:
     import json
 
-    from benchctl.campaign.report import campaign_report, read_campaign
+    from benchctl.campaign.report import campaign_report, phase_truth, read_campaign
     from benchctl.cli.userio import read_with, report_path
     from benchctl.plots.campaign import plot_polars, plot_wind_field
     from benchctl.report.document import write_report
@@ -114,12 +114,7 @@ def report_cli(args: argparse.Namespace) -> int:
         truth = read_with(args.truth, "truth file", lambda p: json.loads(open(p).read()))
         if not isinstance(truth, dict) or "flights" not in truth:
             raise BenchctlError(f"{args.truth}: not a campaign truth (no 'flights')")
-    import pandas as pd
-
-    tf = None
-    if truth is not None:  # the logs' altitudes are above sea level, the truth's above ground
-        tf = pd.DataFrame(truth["flights"])
-        tf["altitude_m"] += float(truth.get("home_alt_m", 0.0))
+    tf = None if truth is None else phase_truth(phases, truth)
     wind_png = png_of(lambda p: plot_wind_field(phases, p, tf))
     polar_png = png_of(lambda p: plot_polars(flights, p, (truth or {}).get("aircraft")))
     path = write_report(campaign_report(args.folder, wind_png, polar_png, truth), out)

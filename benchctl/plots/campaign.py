@@ -15,8 +15,9 @@ from benchctl.plots.figfile import save_figure
 def plot_wind_field(phases: pd.DataFrame, path: str | Path,
                     truth: pd.DataFrame | None = None) -> Path:
     """North and east wind of every phase against its altitude (left) and its campaign time
-    (right), bars 1 sigma; the generator's truth per flight where given (its ``altitude_m``
-    on the logs' datum: the caller adds the field's height)."""
+    (right), bars 1 sigma; the generator's wind at every phase where given
+    (:func:`benchctl.campaign.report.phase_truth`: ``altitude_m``, ``campaign_t_s``,
+    ``wind_n_m_s``, ``wind_e_m_s``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -33,12 +34,9 @@ def plot_wind_field(phases: pd.DataFrame, path: str | Path,
             if y in phases and (col == 0 or has_t):
                 ax.errorbar(phases[x] / scale, phases[y], yerr=phases[e], fmt="o", ms=2.5,
                             lw=0.6, alpha=0.6, label="phase mean (1 sigma)")
-            if truth is not None and col == 0:
-                ax.plot(truth["altitude_m"], truth[f"wind_{comp}_m_s"], "k^", ms=5,
-                        label="truth of each flight")
-            if truth is not None and col == 1:
-                ax.plot((truth["start_s"] + truth["duration_s"] / 2) / scale,
-                        truth[f"wind_{comp}_m_s"], "k^", ms=5, label="truth of each flight")
+            if truth is not None and (col == 0 or has_t):
+                ax.plot(truth[x] / scale, truth[y], "k.", ms=1.5,
+                        label="truth at each phase")
             ax.set_xlabel(label)
             ax.set_ylabel(f"wind {'north' if comp == 'n' else 'east'} (m/s)")
             ax.grid(alpha=0.3)
@@ -67,12 +65,12 @@ def plot_polars(flights: pd.DataFrame, path: str | Path,
             ax.errorbar(x, g[p], yerr=g[f"{p}_std"], fmt="o", ms=4, capsize=2, label=name)
             t = (truth or {}).get(name, {}).get(p)
             if t is not None:
-                ax.hlines(t, i - 0.35, i + 0.35, colors="k", linestyles="--",
-                          lw=1.5, label="simulator" if i == 0 else None)
+                ax.hlines(t, i - 0.35, i + 0.35, colors="k", linestyles="--", lw=1.5)
         ax.set_xticks(range(len(planes)), planes)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         if not planes:
             ax.text(0.5, 0.5, "no polar identified", ha="center", transform=ax.transAxes)
-    fig.suptitle("drag polar per aircraft: each flight's estimate (1 sigma)")
+    fig.suptitle("drag polar per aircraft: each flight's estimate (1 sigma)"
+                 + ("; dashed: the simulator's value" if truth else ""))
     return save_figure(fig, path)

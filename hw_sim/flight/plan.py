@@ -95,12 +95,16 @@ class Phase:
 
 @dataclass(frozen=True)
 class WindSpec:
-    """Constant wind (NED, m/s) and the Dryden intensity W20 (m/s; 0 = no turbulence)."""
+    """Wind (NED, m/s) at the plan's start altitude, the Dryden intensity W20 (m/s; 0 = no
+    turbulence), and the horizontal wind's linear shear with height ((m/s)/m, default 0):
+    ``w_h(h) = (north, east) + (shear_n, shear_e) (h - start_altitude_agl_m)``."""
 
     north_m_s: float = 0.0
     east_m_s: float = 0.0
     down_m_s: float = 0.0
     turbulence_w20_m_s: float = 0.0
+    shear_n_per_s: float = 0.0
+    shear_e_per_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -180,7 +184,8 @@ def _check_thermal(kind: str, thermal: ThermalSpec) -> None:
 
 _TOP_KEYS = {"name", "start_altitude_agl_m", "start_heading_deg", "start_airspeed_m_s",
              "wind", "phase"}
-_WIND_KEYS = {"north_m_s", "east_m_s", "down_m_s", "turbulence", "turbulence_w20_m_s"}
+_WIND_KEYS = {"north_m_s", "east_m_s", "down_m_s", "turbulence", "turbulence_w20_m_s",
+              "shear_n_per_s", "shear_e_per_s"}
 _PHASE_KEYS = {"name", "kind", "duration_s", "airspeed_m_s", "throttle", "bank_deg",
                "heading_deg", "thermal"}
 _THERMAL_KEYS = {"updraft_m_s", "radius_m", "rise_s"}
@@ -217,9 +222,13 @@ def _wind(data: Any) -> WindSpec:
         w20 = W20_BY_NAME_M_S[name]
     if not 0.0 <= w20 <= 40.0:
         raise PlanError(f"wind.turbulence_w20_m_s: must be within [0, 40] m/s, got {w20}")
-    north, east, down = (_number(data, k, "wind.", 0.0) or 0.0
-                         for k in ("north_m_s", "east_m_s", "down_m_s"))
-    return WindSpec(north, east, down, w20)
+    north, east, down, shear_n, shear_e = (
+        _number(data, k, "wind.", 0.0) or 0.0
+        for k in ("north_m_s", "east_m_s", "down_m_s", "shear_n_per_s", "shear_e_per_s"))
+    for k, v in (("shear_n_per_s", shear_n), ("shear_e_per_s", shear_e)):
+        if not abs(v) <= 0.1:  # 10 m/s per 100 m: beyond any boundary layer's mean shear
+            raise PlanError(f"wind.{k}: must be within [-0.1, 0.1] (m/s)/m, got {v}")
+    return WindSpec(north, east, down, w20, shear_n, shear_e)
 
 
 def _phase(data: Any, where: str) -> Phase:

@@ -183,7 +183,9 @@ def simulate(plan: Plan = DEFAULT_PLAN, config: SimConfig | None = None,
     h0 = plan.start_altitude_agl_m
     atm0 = isa(cfg.home_alt_m + h0, cfg.delta_t_isa_k)
     _check_feasible(plan, af, float(atm0.density_kg_m3))
-    wind = WindField(plan.wind.north_m_s, plan.wind.east_m_s, plan.wind.down_m_s)
+    wind = WindField(plan.wind.north_m_s, plan.wind.east_m_s, plan.wind.down_m_s,
+                     shear_n_per_s=plan.wind.shear_n_per_s,
+                     shear_e_per_s=plan.wind.shear_e_per_s, ref_height_m=h0)
     # frozen in the air mass, which moves with the constant wind
     turb = frozen_turbulence(h0, plan.wind.turbulence_w20_m_s, wind.north_m_s, wind.east_m_s,
                              rng_turb)
@@ -227,7 +229,7 @@ def _initial_state(plan: Plan, cfg: SimConfig, wind: WindField, turb: FrozenTurb
     alpha0 = float(af.polar.alpha_for_cl(af.weight_n / (0.5 * rho0 * v0**2 * af.wing_area_m2)))
     psi0 = math.radians(plan.start_heading_deg)
     quat = quat_from_euler(psi0, alpha0, 0.0)
-    w0 = wind.at(0.0, 0.0, 0.0)
+    w0 = wind.at(0.0, 0.0, 0.0, h0)
     g0n, g0e, _ = turb.at(0.0, 0.0, -h0)
     vn, ve = v0 * math.cos(psi0) + w0[0] + g0n, v0 * math.sin(psi0) + w0[1] + g0e
     first = plan.phases[0]
@@ -253,7 +255,7 @@ def _fly(plan: Plan, cfg: SimConfig, wind: WindField, turb: FrozenTurbulence, ai
         phase = plan.phases[i_ph]
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = dcm = quat_to_dcm(quat)
         yaw, pitch, roll = dcm_to_euler(dcm)
-        wn, we, wd = wind.at(pn, pe, t)
+        wn, we, wd = wind.at(pn, pe, t, -pd_)
         gn, ge, gd = turb.at(pn - wind.north_m_s * t, pe - wind.east_m_s * t,
                              pd_ - wind.down_m_s * t)
         wn, we, wd = wn + gn, we + ge, wd + gd

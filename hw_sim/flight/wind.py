@@ -1,6 +1,7 @@
-"""Wind for the flight simulator: constant vector + thermal updrafts + Dryden turbulence.
+"""Wind for the flight simulator: constant vector (optionally sheared linearly with height) +
+thermal updrafts + Dryden turbulence.
 
-``w_ned(p, t) = w_const + sum_i w_thermal_i(p, t) + R_z(psi) g(t)``
+``w_ned(p, t) = w_const + shear (h - h_ref) + sum_i w_thermal_i(p, t) + R_z(psi) g(t)``
 
 Thermal (positive up, so it enters NED as ``-w`` in the down component): a Gaussian radial
 profile, the usual smooth simplification of Allen's bell-shaped updraft [Allen06]_, whose
@@ -40,6 +41,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -83,23 +85,34 @@ class Thermal:
 
 @dataclass(frozen=True)
 class WindField:
-    """Constant NED wind plus thermals (the turbulence is added by the simulator)."""
+    """NED wind at the reference height, a linear shear of the horizontal wind with height,
+    plus thermals (the turbulence is added by the simulator)::
+
+        w_h(h) = (north, east) + (shear_n, shear_e) (h - ref_height)
+
+    (shear in (m/s)/m; the thermals drift with the wind at the reference height)."""
 
     north_m_s: float = 0.0
     east_m_s: float = 0.0
     down_m_s: float = 0.0
     thermals: tuple[Thermal, ...] = ()
+    shear_n_per_s: float = 0.0
+    shear_e_per_s: float = 0.0
+    ref_height_m: float = 0.0
 
     def with_thermal(self, thermal: Thermal) -> WindField:
-        return WindField(self.north_m_s, self.east_m_s, self.down_m_s,
-                         (*self.thermals, thermal))
+        return dataclasses.replace(self, thermals=(*self.thermals, thermal))
 
-    def at(self, north_m: float, east_m: float, t_s: float) -> tuple[float, float, float]:
-        """Mean wind (constant + thermals) in NED, m/s."""
+    def at(self, north_m: float, east_m: float, t_s: float,
+           height_m: float | None = None) -> tuple[float, float, float]:
+        """Mean wind (sheared + thermals) in NED at a height above ground (m; None: the
+        reference height), m/s."""
         up = 0.0
         for th in self.thermals:
             up += th.updraft(north_m, east_m, t_s, self.north_m_s, self.east_m_s)
-        return self.north_m_s, self.east_m_s, self.down_m_s - up
+        dh = 0.0 if height_m is None else height_m - self.ref_height_m
+        return (self.north_m_s + self.shear_n_per_s * dh, self.east_m_s + self.shear_e_per_s * dh,
+                self.down_m_s - up)
 
 
 @dataclass(frozen=True)
