@@ -1,19 +1,24 @@
 """Campaign throughput on Dask against the same flights run one by one (issue 22).
 
     python benchmarks/campaign_throughput.py [--flights 200] [--duration 600] [--dir DIR]
+                                             [--rounds 4]
 
 1. Generates the campaign (``hw_sim.campaign``: 3 aircraft, 120-400 m, one flight every 15 min
    of campaign time in a wind field with shear and veer), the flights simulated on the local
    Dask cluster; kept in ``--dir`` for a second run.
-2. One by one: every flight's analysis (info, wind smoothed, aero; the campaign's own
-   :func:`benchctl.campaign.analyse.analyse_flight`) in this process, one after the other,
-   with one BLAS thread as in a worker: the single-core time ``S`` (the sum).
-3. The campaign: ``run_campaign`` on a fresh folder, a local cluster of one worker process per
-   core: wall time ``W``; each worker's memory sampled after every flight (the scheduler's
-   view of the worker process's RSS).
-4. Efficiency ``S / (cores * W)``: the campaign's throughput over the cores' sum of
-   single-core throughputs (goal 0.85); then a second campaign run on the same folder
-   (everything cached: the time of doing nothing).
+2. Starts one local cluster as ``campaign run`` does (one worker process per core, one
+   thread each, :data:`benchctl.campaign.run.LOCAL_CONFIG`), and prints its start-up time.
+3. In ``--rounds`` blocks of flights, interleaved so that a change of the machine's speed
+   (this is a virtual machine: another guest on the host takes cycles, shown as the steal
+   time) falls on both alike:
+   - one by one: each flight's analysis (info, wind smoothed, aero; the campaign's own
+     :func:`benchctl.campaign.analyse.analyse_flight`) in this process, one BLAS thread as
+     in a worker: the single-core time ``S`` of the block;
+   - the same block as a campaign (``run_campaign`` on that cluster): its wall time ``W``.
+4. Efficiency ``S / (cores * W)`` per round and over all: the campaign's throughput over the
+   cores' sum of single-core throughputs (goal 0.85); then a second campaign run of all the
+   flights on the same folder (everything cached: the time of doing nothing), and each
+   worker's resident memory over its flights.
 5. The wind field against the generator's truth, per band of 100 m of height above ground:
    the RMSE of each phase's mean horizontal wind against the field at the phase's height;
    and each aircraft's pooled polar against the simulator's.
@@ -29,6 +34,8 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import itertools  # noqa: E402
 import json  # noqa: E402
 import shutil  # noqa: E402
 import sys  # noqa: E402
@@ -43,7 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchctl.campaign.analyse import analyse_flight  # noqa: E402
 from benchctl.campaign.manifest import load_manifest  # noqa: E402
 from benchctl.campaign.report import phase_truth, polar_table, truth_table  # noqa: E402
-from benchctl.campaign.run import jobs_of, run_campaign  # noqa: E402
+from benchctl.campaign.run import LOCAL_CONFIG, jobs_of, run_campaign  # noqa: E402
 from hw_sim.campaign import campaign_flights, write_flight, write_manifest  # noqa: E402
 
 GOAL = 0.85
@@ -72,38 +79,79 @@ def generate(root: Path, n: int, duration_s: float) -> Path:
     return write_manifest(root, flights)
 
 
+def _steal_s() -> float:
+    """CPU time the hypervisor gave to others, all cores, since boot (Linux /proc/stat's
+    ``steal``; 0 where there is none)."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _serial(jobs: list) -> float:
+    t0 = time.perf_counter()
+    for j in jobs:
+        r = analyse_flight(j)
+        assert r["status"] == "ok", r["reason"]
+    return time.perf_counter() - t0
+
+
+def _rounds(manifest, out: Path, rounds: int, address: str, cores: int) -> tuple[float, float]:
+    """Each round: its block of flights one by one here, then the same block as a campaign on
+    the cluster (into ``out``, whose cache keeps every block); the sums S and W."""
+    jobs, flights = jobs_of(manifest), manifest.flights
+    edges = np.linspace(0, len(jobs), rounds + 1).round().astype(int)
+    s_sum = w_sum = 0.0
+    print("round  flights  one by one S (s)  campaign W (s)  S/(cores W)  steal in S, W (%)")
+    for i, (a, b) in enumerate(itertools.pairwise(edges)):
+        st0 = _steal_s()
+        s = _serial(jobs[a:b])
+        st1 = _steal_s()
+        res = run_campaign(dataclasses.replace(manifest, flights=flights[a:b]), out,
+                           scheduler=address)
+        st2 = _steal_s()
+        assert res.computed == b - a and res.failed == 0, res
+        s_sum, w_sum = s_sum + s, w_sum + res.seconds
+        print(f"{i + 1:5d} {b - a:8d} {s:17.1f} {res.seconds:15.1f} "
+              f"{s / (cores * res.seconds):12.3f} {100 * (st1 - st0) / (cores * s):8.1f} "
+              f"{100 * (st2 - st1) / (cores * res.seconds):5.1f}")
+    return s_sum, w_sum
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--flights", type=int, default=200)
     ap.add_argument("--duration", type=float, default=600.0, help="seconds per flight")
     ap.add_argument("--dir", default="/tmp/benchctl-campaign", help="campaign folder")
-    ap.add_argument("--serial", type=int, help="run only this many flights one by one and "
-                    "scale S by flights / serial (default: all)")
+    ap.add_argument("--rounds", type=int, default=4, help="blocks of flights, each run one by "
+                    "one and then as a campaign, so that a change in the machine's speed "
+                    "(another guest on the host) falls on both alike")
     args = ap.parse_args()
     root = Path(args.dir)
     manifest = load_manifest(generate(root, args.flights, args.duration))
     jobs = jobs_of(manifest)
-    k = min(args.serial or len(jobs), len(jobs))
-    t0 = time.perf_counter()
-    for j in jobs[:k]:
-        r = analyse_flight(j)
-        assert r["status"] == "ok", r["reason"]
-    serial = (time.perf_counter() - t0) * len(jobs) / k
-    print(f"one by one: {k} flights in {serial * k / len(jobs):.1f} s "
-          f"({serial / len(jobs):.2f} s per flight; S = {serial:.1f} s for {len(jobs)})")
     out = root / "out"
     shutil.rmtree(out, ignore_errors=True)
-    res = run_campaign(manifest, out)
-    cores = res.workers
-    eff = serial / (cores * res.seconds)
-    print(f"campaign: {len(jobs)} flights on {cores} workers in {res.seconds:.1f} s "
-          f"({len(jobs) / res.seconds * 60:.1f} flights/min); one by one "
-          f"{len(jobs) / serial * 60:.1f} flights/min per core")
-    print(f"efficiency S / (cores W) = {eff:.3f} (goal {GOAL})")
-    again = run_campaign(manifest, out)
-    print(f"second run: {again.computed} computed, {again.cached} cached, {again.seconds:.1f} s")
-    print(f"worker memory (the scheduler's view, after each flight): max "
-          f"{res.max_worker_memory_mib:.0f} MiB")
+    import dask
+    from dask.distributed import LocalCluster
+
+    cores = os.cpu_count() or 1
+    t0 = time.perf_counter()
+    with dask.config.set(LOCAL_CONFIG), LocalCluster(
+            n_workers=cores, threads_per_worker=1, dashboard_address=None) as cluster:
+        print(f"local cluster of {cores} workers (the campaign's LOCAL_CONFIG) started in "
+              f"{time.perf_counter() - t0:.1f} s (once per campaign; not in W)")
+        serial, wall = _rounds(manifest, out, args.rounds, cluster.scheduler_address, cores)
+        eff = serial / (cores * wall)
+        print(f"all: {len(jobs)} flights one by one in S = {serial:.1f} s "
+              f"({serial / len(jobs):.2f} s per flight), as a campaign in W = {wall:.1f} s "
+              f"({len(jobs) / wall * 60:.1f} flights/min against {len(jobs) / serial * 60:.1f} "
+              f"per core one by one)")
+        print(f"efficiency S / (cores W) = {eff:.3f} (goal {GOAL})")
+        again = run_campaign(manifest, out, scheduler=cluster.scheduler_address)
+    print(f"second run of all {len(jobs)}: {again.computed} computed, {again.cached} cached, "
+          f"{again.seconds:.1f} s (hashing the logs, writing the tables)")
     flights = pd.read_parquet(out / "flights.parquet")
     print("each worker's resident memory (its own, after its flights in the order they "
           "finished): after the 5th, after the last, peak (MiB)")
