@@ -7,7 +7,7 @@
    of campaign time in a wind field with shear and veer), the flights simulated on the local
    Dask cluster; kept in ``--dir`` for a second run.
 2. Starts one local cluster as ``campaign run`` does (one worker process per core, one
-   thread each, :data:`benchctl.campaign.run.LOCAL_CONFIG`), and prints its start-up time.
+   thread each, :func:`benchctl.campaign.run.local_cluster`), and prints its start-up time.
 3. In ``--rounds`` blocks of flights, interleaved so that a change of the machine's speed
    (this is a virtual machine: another guest on the host takes cycles, shown as the steal
    time) falls on both alike:
@@ -50,7 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from benchctl.campaign.analyse import analyse_flight  # noqa: E402
 from benchctl.campaign.manifest import load_manifest  # noqa: E402
 from benchctl.campaign.report import phase_truth, polar_table, truth_table  # noqa: E402
-from benchctl.campaign.run import LOCAL_CONFIG, jobs_of, run_campaign  # noqa: E402
+from benchctl.campaign.run import jobs_of, local_cluster, run_campaign  # noqa: E402
 from hw_sim.campaign import campaign_flights, write_flight, write_manifest  # noqa: E402
 
 GOAL = 0.85
@@ -133,14 +133,10 @@ def main() -> int:
     jobs = jobs_of(manifest)
     out = root / "out"
     shutil.rmtree(out, ignore_errors=True)
-    import dask
-    from dask.distributed import LocalCluster
-
     cores = os.cpu_count() or 1
     t0 = time.perf_counter()
-    with dask.config.set(LOCAL_CONFIG), LocalCluster(
-            n_workers=cores, threads_per_worker=1, dashboard_address=None) as cluster:
-        print(f"local cluster of {cores} workers (the campaign's LOCAL_CONFIG) started in "
+    with local_cluster(cores) as cluster:
+        print(f"local cluster of {cores} workers (campaign run's own) started in "
               f"{time.perf_counter() - t0:.1f} s (once per campaign; not in W)")
         serial, wall = _rounds(manifest, out, args.rounds, cluster.scheduler_address, cores)
         eff = serial / (cores * wall)
@@ -167,9 +163,8 @@ def main() -> int:
     for row in truth_table(phases, truth).rows:
         print(f"  {row[0]:>8} {row[1]:5d} {row[2]:4d} {row[3]:7.3f} {row[4]:7.3f} "
               f"{row[5]:7.3f}")
-    p = phase_truth(phases, truth).dropna(subset=["est_wind_n_m_s"])
-    e = np.hypot(p["est_wind_n_m_s"] - p["wind_n_m_s"], p["est_wind_e_m_s"] - p["wind_e_m_s"])
-    print(f"all {len(p)} phases: RMSE {np.sqrt(np.mean(e**2)):.3f} m/s")
+    e = phase_truth(phases, truth)["error_m_s"].dropna()
+    print(f"all {len(e)} phases: RMSE {np.sqrt(np.mean(e**2)):.3f} m/s")
     print("polar per aircraft against the simulator's (pooled over its flights):")
     for row in polar_table(flights, truth).rows:
         print(f"  {row[0]} {row[1]:>14}: {row[3]:.5f} +- {row[4]:.5f} (truth {row[7]:.5f}: "

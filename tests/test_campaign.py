@@ -118,7 +118,6 @@ _MEMORY_SCRIPT = """
 import json, sys
 from benchctl.campaign.analyse import analyse_flight
 from benchctl.campaign.manifest import load_manifest
-from benchctl.campaign.report import phase_truth
 from benchctl.campaign.run import jobs_of
 from estimation.logs import read
 jobs = [j for j in jobs_of(load_manifest(sys.argv[1])) if j.flight != "broken"]

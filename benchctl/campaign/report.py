@@ -100,8 +100,9 @@ def phase_truth(phases: pd.DataFrame, truth: dict[str, Any]) -> pd.DataFrame:
     ``w + s (h_phase - h_start)`` with ``h_phase`` the phase's mean altitude less the
     ground's (``home_alt_m``; the field is linear in height, so this is also the phase's
     mean truth). Columns: the phase's ``flight``, ``altitude_m`` (the logs' datum),
-    ``height_m`` (above ground), ``campaign_t_s``, ``wind_n_m_s``, ``wind_e_m_s``, and the
-    phase's estimate as ``est_*``."""
+    ``height_m`` (above ground), ``campaign_t_s``, ``wind_n_m_s``, ``wind_e_m_s``, the
+    phase's estimate as ``est_*``, and ``error_m_s``, the horizontal distance between the
+    two (NaN where the phase has no wind)."""
     t = pd.DataFrame(truth["flights"]).rename(columns={"name": "flight"})
     for c in ("shear_n_per_s", "shear_e_per_s"):  # a truth written before the shear
         if c not in t:
@@ -110,21 +111,21 @@ def phase_truth(phases: pd.DataFrame, truth: dict[str, Any]) -> pd.DataFrame:
                         "shear_e_per_s"]], on="flight", suffixes=("", "_start"))
     h = m["altitude_m"] - float(truth.get("home_alt_m", 0.0))
     dh = h - m["altitude_m_start"]
+    wn = m["wind_n_m_s_start"] + m["shear_n_per_s"] * dh
+    we = m["wind_e_m_s_start"] + m["shear_e_per_s"] * dh
     return pd.DataFrame({
         "flight": m["flight"], "altitude_m": m["altitude_m"], "height_m": h,
-        "campaign_t_s": m.get("campaign_t_s"),
-        "wind_n_m_s": m["wind_n_m_s_start"] + m["shear_n_per_s"] * dh,
-        "wind_e_m_s": m["wind_e_m_s_start"] + m["shear_e_per_s"] * dh,
+        "campaign_t_s": m.get("campaign_t_s"), "wind_n_m_s": wn, "wind_e_m_s": we,
         "est_wind_n_m_s": m["wind_n_m_s"], "est_wind_e_m_s": m["wind_e_m_s"],
-        "est_wind_n_std_m_s": m["wind_n_std_m_s"], "est_wind_e_std_m_s": m["wind_e_std_m_s"]})
+        "est_wind_n_std_m_s": m["wind_n_std_m_s"], "est_wind_e_std_m_s": m["wind_e_std_m_s"],
+        "error_m_s": np.hypot(m["wind_n_m_s"] - wn, m["wind_e_m_s"] - we)})
 
 
 def truth_table(phases: pd.DataFrame, truth: dict[str, Any]) -> Table:
     """The horizontal wind error of each phase's mean against the generator's wind there
     (:func:`phase_truth`), its RMSE per band of ``BAND_M`` in height above ground."""
-    p = phase_truth(phases, truth).dropna(subset=["est_wind_n_m_s", "est_wind_e_m_s",
-                                                  "height_m"])
-    err = np.hypot(p["est_wind_n_m_s"] - p["wind_n_m_s"], p["est_wind_e_m_s"] - p["wind_e_m_s"])
+    p = phase_truth(phases, truth).dropna(subset=["error_m_s", "height_m"])
+    err = p["error_m_s"]
     sig = np.hypot(p["est_wind_n_std_m_s"], p["est_wind_e_std_m_s"])
     rows = []
     for lo, e in err.groupby((p["height_m"] // BAND_M) * BAND_M):

@@ -77,19 +77,26 @@ LOCAL_CONFIG: dict[str, Any] = {
 
 
 def _client(scheduler: str | None, workers: int | None) -> Any:
-    import dask
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if scheduler:
         try:
             return Client(scheduler, timeout=10)
         except (OSError, TimeoutError) as exc:
             raise BenchctlError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    return Client(local_cluster(workers))
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """The local cluster ``campaign run`` starts: ``workers`` processes (default one per
+    core) of one thread each, spawned with :data:`LOCAL_CONFIG`."""
+    import dask
+    from dask.distributed import LocalCluster
+
     n = workers or os.cpu_count() or 1
     with dask.config.set(LOCAL_CONFIG):  # the workers are spawned with this config
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, memory_limit="auto")
-    return Client(cluster)
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=None, memory_limit="auto")
 
 
 def _worker_memory_mib(client: Any) -> float:
