@@ -120,6 +120,9 @@ class SimBench:
             if self.kiss_port
             else None
         )
+        for emu in (self.daq, self.kiss):  # host bytes dated when read: read_clock
+            if isinstance(emu, (DaqBoardEmulator, KissEscEmulator)):
+                emu.read_clock = self.now
         self.can_channel = cfg.can_channel or f"benchctl-sim-{uuid.uuid4().hex[:8]}"
         self._buses: list[can.BusABC] = []
         self.esc: DroneCanEscEmulator | None = None

@@ -9,6 +9,7 @@ are counted in the bench's :class:`~hw_sim.faults.FaultSet`.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 
@@ -38,6 +39,12 @@ class SerialEmulator:
         #: disconnect, drop), ``garbled``, ``cleared`` (queued when the port closed),
         #: ``overflow`` (no room in the pty's transmit FIFO). Read-only for the emulator.
         self.undelivered: list[tuple[str, bytes]] | None = None
+        #: The simulation clock, read when host bytes have been read (None: they carry the
+        #: ``t_s`` given to :meth:`service`). That ``t_s`` is taken before the port is
+        #: written and read; both calls let go of the GIL, and a host thread that runs then
+        #: can write a command the read still gets, which ``t_s`` would date before it was
+        #: sent (an idle command seen 1-2 ms before the trip that sent it, on a busy machine).
+        self.read_clock: Callable[[], float] | None = None
         self._outq: deque[tuple[float, bytes]] = deque()
         self._last_write_t = 0.0
 
@@ -94,7 +101,7 @@ class SerialEmulator:
         self.write_due(t_s)
         data = self.port.read()
         if data:
-            self.on_input(data, t_s)
+            self.on_input(data, t_s if self.read_clock is None else max(t_s, self.read_clock()))
 
     def write_due(self, t_s: float) -> None:
         """Hand the pty every queued sentence whose write time has come."""

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+import time
 
+import numpy as np
 import pytest
+import serial
 from scipy.optimize import brentq
 
+from benchctl.protocols.bdaq import command
 from hw_sim.clock import BoardClock
+from hw_sim.daq_board import DaqBoardEmulator, DaqConfig
+from hw_sim.faults import FaultSet
 from hw_sim.physics import BenchConfig, BenchPhysics
 from hw_sim.ptyport import PtyPort
 from models.drivetrain import electrical_state
@@ -76,3 +82,31 @@ def test_pty_fifo_overflow_is_counted(tmp_path) -> None:
     finally:
         port.close()
     assert not (tmp_path / "dev").exists()
+
+
+@pytest.mark.parametrize("clock_s", [None, 1.25])
+def test_host_commands_are_dated_when_read(tmp_path, clock_s: float | None) -> None:
+    """A command read by ``service(t_s)`` is dated by the emulator's clock read after the
+    read (1.25 s), not by the ``t_s`` taken before it (1.0 s): a command the host wrote
+    while the simulator thread was between the two must not look older than it is (the
+    idle command of a trip seen 1-2 ms before the trip, in CI). Without a clock: ``t_s``."""
+    port = PtyPort(tmp_path / "daq")
+    port.open()
+    emu = DaqBoardEmulator(DaqConfig(rate_hz=80), None, port, FaultSet(),
+                           np.random.default_rng(0))
+    emu._deaf_until = float("-inf")
+    emu.on_input(command("ARM") + command("PWM", 1400), 0.5)
+    emu.read_clock = None if clock_s is None else (lambda: clock_s)
+    host = serial.Serial(str(tmp_path / "daq"), timeout=0)
+    try:
+        host.write(command("DISARM"))
+        host.flush()
+        deadline = time.monotonic() + 2.0
+        while emu.idle_commanded_t is None and time.monotonic() < deadline:
+            emu.service(1.0)
+            time.sleep(0.001)
+    finally:
+        host.close()
+        port.close()
+    assert (emu.armed, emu.last_host_t) == (False, 1.0 if clock_s is None else clock_s)
+    assert emu.idle_commanded_t == (1.0 if clock_s is None else clock_s)
