@@ -34,6 +34,7 @@ from benchctl.protocols import bdaq, nmea
 from benchctl.protocols import dronecan_esc as dc
 from benchctl.protocols.kiss import (
     FRAME_BYTES,
+    LOCK_BYTES,
     KissFrame,
     KissStreamDecoder,
     Plausibility,
@@ -329,7 +330,7 @@ def test_kiss_stream_any_bytes_never_raises_and_accounts_for_every_byte(
     assert dec.frames == len(out)
     assert all(PLAUSIBLE.accepts(f) for f in out)
     left = n - dec.skipped_bytes - FRAME_BYTES * dec.frames
-    assert 0 <= left < 2 * FRAME_BYTES  # at most a frame and its confirmation wait
+    assert 0 <= left < LOCK_BYTES  # at most a frame, its confirmation and 9 bytes wait
 
 
 def lockable_windows(stream: bytes, starts: range | list[int]) -> list[int]:
@@ -345,11 +346,13 @@ def lockable_windows(stream: bytes, starts: range | list[int]) -> list[int]:
 @st.composite
 def garbage_then_frames(draw: st.DrawFn) -> tuple[bytes, list[bytes], list[bytes]]:
     garbage = draw(st.binary(max_size=60))
-    frames = draw(st.lists(KISS_REAL, min_size=2, max_size=5))
+    frames = draw(st.lists(KISS_REAL, min_size=3, max_size=5))  # a lock needs 3 frames' bytes
     stream = garbage + b"".join(frames)
     # a window in the garbage that passes CRC and plausibility (1 in ~300) can lock the
-    # decoder on the wrong place; this property is about the garbage that cannot
-    assume(not lockable_windows(stream, range(len(garbage))))
+    # decoder on the wrong place, and one across two frames makes their lock ambiguous;
+    # this property is about the streams where neither happens
+    g = len(garbage)
+    assume(not lockable_windows(stream, [i for i in range(len(stream)) if i < g or (i - g) % 10]))
     return garbage, frames, draw(chunks(stream))
 
 
@@ -368,7 +371,7 @@ def test_kiss_stream_resynchronises_after_garbage(
 @given(st.lists(KISS_REAL, min_size=4, max_size=7), st.data())
 def test_kiss_stream_drops_a_flipped_frame_and_relocks(frames: list[bytes],
                                                        data: st.DataObject) -> None:
-    k = data.draw(st.integers(0, len(frames) - 3), label="corrupted frame")
+    k = data.draw(st.integers(0, len(frames) - 4), label="corrupted frame")  # 3 to relock on
     bit = data.draw(st.integers(0, 8 * FRAME_BYTES - 1), label="bit")
     sent = [*frames[:k], flips(frames[k])[bit], *frames[k + 1 :]]
     stream = b"".join(sent)
@@ -380,6 +383,39 @@ def test_kiss_stream_drops_a_flipped_frame_and_relocks(frames: list[bytes],
     assert out == [decode_frame(f) for f in [*before, *frames[k + 1 :]]]
     assert dec.resyncs == (1 if k >= 2 else 0)
     assert dec.skipped_bytes == FRAME_BYTES * (2 if k == 1 else 1)
+
+
+def test_kiss_stream_at_rest_read_from_a_rotation_is_not_decoded_as_the_rotation() -> None:
+    """An ESC at rest sends the same frame again and again, so every rotation of it repeats
+    too; read from byte 7, 13.31 V, 0 A, 25 degC passes the CRC and the plausibility check
+    as 2.53 V and 64.05 A, twice in a row (the old decoder's lock). The decoder waits while
+    the true and the rotated alignments both pass, and locks on the true one once the
+    voltage moves."""
+    rest = encode_frame(25, 13.31, 0.0, 123, 0)
+    rotated = (rest * 3)[7:17]
+    assert crc8(rotated[:9]) == rotated[9] and PLAUSIBLE.accepts(decode_frame(rotated))
+    moving = [encode_frame(25, 13.31 + 0.01 * k, 0.0, 123, 0) for k in range(1, 5)]
+    dec = KissStreamDecoder()
+    assert dec.feed((rest * 6)[7:]) == []
+    assert dec.ambiguous > 0
+    out = dec.feed(b"".join(moving))
+    assert out and all(f.current_a == 0.0 and f.temperature_c == 25 for f in out)
+    assert [f.voltage_v for f in out][-4:] == [13.32, 13.33, 13.34, 13.35]
+
+
+@SLOW
+@given(KISS_REAL, st.integers(1, 6), st.integers(0, FRAME_BYTES - 1),
+       st.lists(KISS_REAL, min_size=3, max_size=5, unique=True), st.data())
+def test_kiss_stream_never_decodes_a_frame_that_was_not_sent(
+        rest: bytes, repeats: int, start: int, moving: list[bytes],
+        data: st.DataObject) -> None:
+    """Identical frames read from any byte, then changing ones: whatever is decoded is a
+    frame that was sent (a rotation that passes the CRC is refused, not decoded)."""
+    stream = (rest * (repeats + 1))[start:] + b"".join(moving)
+    dec = KissStreamDecoder()
+    out = [f for r in data.draw(chunks(stream), label="reads") for f in dec.feed(r)]
+    sent = {decode_frame(f) for f in [rest, *moving]}
+    assert set(out) <= sent
 
 
 # ---- DroneCAN ESC -----------------------------------------------------------------------

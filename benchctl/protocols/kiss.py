@@ -11,7 +11,9 @@ A frame is 10 bytes, multi-byte fields big-endian (Betaflight ``esc_sensor.c``, 
     byte 9    CRC8 of bytes 0-8: polynomial 0x07, init 0, not reflected, no final XOR
 
 The stream has no start marker: :class:`KissStreamDecoder` slides over the bytes until a
-10-byte window passes the CRC and gives plausible values, confirmed by the next frame.
+10-byte window passes the CRC and gives plausible values, confirmed by the next frame, where
+no other alignment does the same (a stream of identical frames repeats every rotation of
+its frame, and some rotations pass the CRC).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 FRAME_BYTES = 10
+LOCK_BYTES = 3 * FRAME_BYTES - 1  # a window, its confirmation, and the 9 alignments after it
 
 
 def _crc_table() -> tuple[int, ...]:
@@ -110,7 +113,9 @@ class KissStreamDecoder:
     """Resynchronising decoder for a KISS telemetry byte stream.
 
     Counters: ``frames`` decoded, ``skipped_bytes`` slid over while searching for a frame,
-    ``resyncs`` times the lock was lost (a window at the expected place failed).
+    ``resyncs`` times the lock was lost (a window at the expected place failed),
+    ``ambiguous`` places where a lock was refused because a rotation of the frames passed
+    too.
     """
 
     def __init__(self, plausibility: Plausibility | None = None) -> None:
@@ -119,6 +124,7 @@ class KissStreamDecoder:
         self.frames = 0
         self.skipped_bytes = 0
         self.resyncs = 0
+        self.ambiguous = 0
         self._locked = False
 
     def _valid(self, window: bytes) -> KissFrame | None:
@@ -127,34 +133,58 @@ class KissStreamDecoder:
         f = decode_frame(window)
         return f if self._plaus.accepts(f) else None
 
+    def _pair(self, buf: bytearray, i: int) -> KissFrame | None:
+        """The frame at ``i`` if it and the window after it both pass."""
+        f = self._valid(bytes(buf[i : i + FRAME_BYTES]))
+        if f is None or self._valid(bytes(buf[i + FRAME_BYTES : i + 2 * FRAME_BYTES])) is None:
+            return None
+        return f
+
+    def _lock_at(self, buf: bytearray, i: int) -> KissFrame | None:
+        """The frame at ``i`` if the decoder can lock there: it and the next window pass, and
+        no window pair starting 1-9 bytes later does. A stream of identical frames (an ESC
+        at rest) makes every rotation of its frame repeat too, and a rotation passes the CRC
+        when its first bytes, as a polynomial, are a multiple of the CRC's degree-7 factor
+        (about 1 in 128 per offset, 9 offsets): 13.31 V, 0 A, 25 degC read from byte 7
+        decodes as 2.53 V, 64.05 A, and two such windows in a row confirm each other. Where
+        two places pass, the decoder waits (sliding on) until the values change."""
+        f = self._pair(buf, i)
+        if f is None:
+            return None
+        if any(self._pair(buf, i + r) is not None for r in range(1, FRAME_BYTES)):
+            self.ambiguous += 1
+            return None
+        return f
+
     def feed(self, data: bytes) -> list[KissFrame]:
         """Add received bytes; return every frame now complete.
 
         To lock, a window must pass the CRC and the plausibility check *and* be followed by
         a second frame that does too (a random window passes CRC8 once in 256; two in a row
-        once in 65 536). Once locked, each next window only needs to pass by itself."""
+        once in 65 536), and no other alignment within the next 9 bytes may do the same
+        (:meth:`_lock_at`); so a lock waits for ``3 * FRAME_BYTES - 1`` bytes. Once locked,
+        each next window only needs to pass by itself."""
         buf = self._buf
         buf += data
         out: list[KissFrame] = []
         i = 0
         n = len(buf)
         while n - i >= FRAME_BYTES:
-            if not self._locked and n - i < 2 * FRAME_BYTES:
-                break  # wait for the confirming frame
-            f = self._valid(bytes(buf[i : i + FRAME_BYTES]))
-            if f is not None and not self._locked:
-                nxt = self._valid(bytes(buf[i + FRAME_BYTES : i + 2 * FRAME_BYTES]))
-                if nxt is None:
-                    f = None
+            if self._locked:
+                f = self._valid(bytes(buf[i : i + FRAME_BYTES]))
+                if f is None:
+                    self.resyncs += 1
+                    self._locked = False
+            elif n - i < LOCK_BYTES:
+                break  # wait for the confirming frame and the other alignments
+            else:
+                f = self._lock_at(buf, i)
             if f is not None:
                 out.append(f)
                 self.frames += 1
                 self._locked = True
                 i += FRAME_BYTES
                 continue
-            if self._locked:
-                self.resyncs += 1
-                self._locked = False
             self.skipped_bytes += 1
             i += 1
         del buf[:i]
