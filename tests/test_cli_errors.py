@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -194,6 +195,47 @@ def test_a_bit_flipped_store_exports_nothing(capsys, tmp_path) -> None:
     one_line(cli(["runs", "export", "1", "--raw", "--db", db, "-o", out], capsys), str(db),
              "damaged", "nothing exported")
     assert not out.exists() or not any(out.iterdir())
+
+
+def _damage_table(db: Path, table: str) -> None:
+    """Overwrite the root page of ``table`` (from sqlite_master) with 0xFF."""
+    with sqlite3.connect(db) as c:
+        (root,) = c.execute("SELECT rootpage FROM sqlite_master WHERE name = ?",
+                            (table,)).fetchone()
+        page = c.execute("PRAGMA page_size").fetchone()[0]
+    c.close()
+    data = bytearray(db.read_bytes())
+    data[(root - 1) * page : root * page] = b"\xff" * page
+    db.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("table", ["schema_version", "runs", "events_run_t"])
+def test_a_store_damaged_where_it_is_read_gives_one_line(capsys, tmp_path, table) -> None:
+    """A damaged page found on opening (schema_version, the runs a dead writer left) or on
+    reading (the index the events are read through) is the user's file: `benchctl report`
+    and `runs show` name it in one line with exit 2, and the API raises BenchctlError (it
+    was sqlite3's traceback)."""
+    db = _store(tmp_path / "runs.db")
+    _damage_table(db, table)
+    for argv in (["report", f"{db}:1", "-o", tmp_path / "r.html"],
+                 ["runs", "show", "1", "--db", db]):
+        one_line(cli(argv, capsys), str(db), "cannot read the run store", "integrity_check")
+    with pytest.raises(BenchctlError, match="cannot read the run store"):
+        with RunStore(db, create=False) as s:
+            s.events(1)
+    assert not (tmp_path / "r.html").exists()
+
+
+def test_a_report_of_a_run_recorded_with_names_only(capsys, tmp_path) -> None:
+    """``RunStore.start_run`` takes the plan and the prop as names: the report of such a run
+    (the Python API's, not the sweep CLI's dicts) renders them, without a calibration
+    (it raised AttributeError on ``plan.get``)."""
+    db = _store(tmp_path / "runs.db")
+    code, _, err = cli(["report", f"{db}:1", "-o", tmp_path / "r.html", "--no-fit"], capsys)
+    assert code == 0, err
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "errors" in page and "10x7" in page
+    assert "No calibration recorded with this run." in page
 
 
 def test_garbage_calibration_json_names_the_file(files, capsys, tmp_path) -> None:

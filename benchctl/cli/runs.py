@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sqlite3
 from pathlib import Path
 from typing import Any
 
@@ -59,12 +58,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """``benchctl runs ACTION``: list, show or export."""
     actions = {"list": run_list, "show": run_show, "export": run_export}
-    try:
+    with rd.file_errors(args.db):  # the file damaged, a disk error, locked: one line
         return actions[args.runs_command](args)
-    except (sqlite3.ProgrammingError, sqlite3.IntegrityError):
-        raise  # a wrong statement is a bug: its traceback
-    except sqlite3.DatabaseError as exc:  # the file: damaged, a disk error, locked
-        raise rd.damaged(args.db, exc) from exc
 
 
 def _open(args: argparse.Namespace) -> RunStore:

@@ -221,7 +221,7 @@ def _steady_csv(path: Path, diameter_m: float | None, rho: float | None) -> Sour
 
 
 def _run_store(spec: str, diameter_m: float | None, rho: float | None) -> Source:
-    from benchctl.store.read import run_id_of
+    from benchctl.store.read import prop_diameter, run_id_of
     from benchctl.store.write import RunStore
 
     path = spec.partition(":")[0]
@@ -233,7 +233,7 @@ def _run_store(spec: str, diameter_m: float | None, rho: float | None) -> Source
         meta = store.metadata(run_id)
         zero = _zero_check(store, run_id)
     if diameter_m is None:
-        diameter_m = (meta.get("prop") or {}).get("diameter_m")
+        diameter_m = prop_diameter(meta)  # the prop may be a name (RunStore.start_run)
     name = f"{path} run {run_id}"
     labels = [f"{name} point {k + 1}" if p.step is None else f"{name} step {p.step}"
               for k, p in enumerate(pts)]

@@ -46,7 +46,8 @@ def plot_run(store: RunStore, run_id: int, path: str | Path) -> Path:
             ax.plot(mid, pts[pcol], "o", ms=4, color="tab:red", label="steady point")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper left")
+    if len(pts):
+        axes[0].legend(loc="upper left")
     axes[-1].set_xlabel("time since the first sample (s)")
     runs = store.runs()
     name = runs.loc[runs["id"] == run_id, "plan"].iloc[0] if len(runs) else ""

@@ -40,13 +40,22 @@ LIMIT_COLUMNS = (Column("quantity"), Column("min", fmt="g"), Column("max", fmt="
                  Column("hold_s", "s", "g"), Column("on_silence"))
 
 
+def _section(meta: dict[str, Any], key: str) -> dict[str, Any]:
+    """``meta[key]`` as a dict: a name alone (``RunStore.start_run`` takes ``plan``,
+    ``prop``, ... as names or dicts) is ``{"name": name}``; missing or anything else, {}."""
+    v = meta.get(key)
+    if isinstance(v, dict):
+        return v
+    return {"name": v} if isinstance(v, str) else {}
+
+
 def _run_values(info: dict[str, Any], meta: dict[str, Any]) -> Values:
     return Values("run", "Run", items(
         ("run id", info.get("id")), ("plan", info.get("plan")), ("status", info.get("status")),
         ("started (UTC)", info.get("started_utc")), ("ended (UTC)", info.get("ended_utc")),
         ("prop", info.get("prop")), ("prop diameter", info.get("prop_diameter_m"), "m", ".4f"),
-        ("motor", (meta.get("motor") or {}).get("name")),
-        ("ESC", (meta.get("esc") or {}).get("name")),
+        ("motor", _section(meta, "motor").get("name")),
+        ("ESC", _section(meta, "esc").get("name")),
         ("air density from", meta.get("air_density_source")),
         ("simulated bench", bool(meta.get("simulated"))), ("host", info.get("host")),
         ("software version", info.get("software_version")),
@@ -99,7 +108,7 @@ def _outcome(info: dict[str, Any]) -> list[Any]:
 
 
 def _plan_blocks(meta: dict[str, Any]) -> list[Any]:
-    plan = meta.get("plan") or {}
+    plan = _section(meta, "plan")
     tunnel, thr = plan.get("tunnel") or {}, plan.get("throttle") or {}
     settle, dwell = plan.get("settle") or {}, plan.get("dwell") or {}
     limits = {k: v for k, v in (plan.get("limits") or {}).items() if isinstance(v, dict)}
@@ -122,8 +131,8 @@ def _plan_blocks(meta: dict[str, Any]) -> list[Any]:
 
 
 def _calibration(meta: dict[str, Any]) -> list[Any]:
-    cal = meta.get("calibration")
-    if not cal:
+    cal = _section(meta, "calibration")
+    if not cal.get("thrust") and not cal.get("torque"):
         return [Text("No calibration recorded with this run.", "warning")]
     rows = []
     for ch in ("thrust", "torque"):

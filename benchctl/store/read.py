@@ -8,6 +8,7 @@ class, one column per dataclass field (``float`` -> REAL, ``int`` and ``bool`` -
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -15,6 +16,7 @@ import os
 import sqlite3
 import time
 import typing
+from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from operator import attrgetter
@@ -306,6 +308,19 @@ def damaged(path: str | Path, exc: sqlite3.DatabaseError) -> BenchctlError:
     error): a corrupt store is the user's file, not a bug."""
     return BenchctlError(f"{path}: cannot read the run store ({exc}); check it with "
                          f"`sqlite3 {path} 'PRAGMA integrity_check'` or restore a copy")
+
+
+@contextlib.contextmanager
+def file_errors(path: str | Path) -> Iterator[None]:
+    """Turn SQLite's errors about the file (damaged, a disk error, locked) into
+    :func:`damaged`'s one line; a wrong statement (``ProgrammingError``, an
+    ``IntegrityError``) is a bug and keeps its traceback."""
+    try:
+        yield
+    except (sqlite3.ProgrammingError, sqlite3.IntegrityError):
+        raise
+    except sqlite3.DatabaseError as exc:
+        raise damaged(path, exc) from exc
 
 
 def quick_check(path: str | Path) -> list[str]:

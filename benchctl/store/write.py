@@ -111,13 +111,17 @@ class RunStore:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._wconn = self._connect()
+        rconn = None
         try:
-            self._init_schema()
-            self._rconn = self._connect()
+            with rd.file_errors(self.path):  # a damaged page: one line, not a traceback
+                self._init_schema()
+                self._rconn = rconn = self._connect()
+                self.interrupted_on_open = self.mark_interrupted()
         except BaseException:
             self._wconn.close()
+            if rconn is not None:
+                rconn.close()
             raise
-        self.interrupted_on_open = self.mark_interrupted()
         _OPEN_STORES.add(self)
 
     # --- opening ----------------------------------------------------------------------
@@ -170,7 +174,7 @@ class RunStore:
         list of int
             The ids marked now.
         """
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             dead = rd.dead_runs(self._rconn, self._host, self._boot, HEARTBEAT_TIMEOUT_S)
         marked = []
         for r in dead:
@@ -182,8 +186,8 @@ class RunStore:
                         "UPDATE runs SET status = 'interrupted', ended_utc = ? WHERE id = ? "
                         "AND status = 'running' AND heartbeat_unix IS ?",
                         (r["heartbeat_utc"], r["id"], r["heartbeat_unix"]))
-            except sqlite3.OperationalError as exc:
-                if "readonly" in str(exc):
+            except sqlite3.DatabaseError as exc:
+                if isinstance(exc, sqlite3.OperationalError) and "readonly" in str(exc):
                     break  # a read-only file: report, do not mark
                 raise BenchctlError(f"{self.path}: cannot mark run {r['id']} "
                                     f"interrupted: {exc}") from exc
@@ -417,29 +421,29 @@ class RunStore:
     def runs(self) -> pd.DataFrame:
         """One row per run: id, started_utc, ended_utc, status, plan, prop, n_points,
         n_samples (committed counts)."""
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             return rd.read_runs(self._read())
 
     def metadata(self, run_id: int) -> dict:
         """The metadata snapshot given to :meth:`start_run` (plus ``host``,
         ``software_version``)."""
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             return rd.loads(rd.run_row(self._read(), str(self.path), run_id)["metadata"])
 
     def run_info(self, run_id: int) -> dict[str, Any]:
         """The run's record: status, times, pid, host, counts, ``summary``, ``t0`` (the
         host monotonic time at :meth:`start_run`, the time axis of events and samples)."""
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             return rd.run_info(rd.run_row(self._read(), str(self.path), run_id))
 
     def status(self, run_id: int) -> str:
         """``running``, ``completed``, ``tripped``, ``aborted``, ``failed`` or
         ``interrupted``."""
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             return str(rd.run_row(self._read(), str(self.path), run_id)["status"])
 
     def _for_run(self, run_id: int, read: Any, *args: Any) -> pd.DataFrame:
-        with self._rlock:
+        with self._rlock, rd.file_errors(self.path):
             rd.run_row(self._read(), str(self.path), run_id)  # an unknown id fails here
             return read(self._read(), *args)
 
