@@ -16,7 +16,10 @@ Variants: ``base``; ``nobias`` (no accelerometer or gyro bias drawn), ``k1`` (pi
 these and near-noiseless GPS and pitot), ``gps20`` (GPS at 20 Hz), ``vane`` (the AoA vane
 used, its offset stated); filter options: ``estbias`` (IMU bias states), ``noheading`` (no
 heading-offset state), ``nosideslip`` (no zero-sideslip pseudo-measurement), ``meanstate0``
-(weighted-mean prediction), ``accel01`` (model-error accel noise 0.1 instead of 0.5).
+(weighted-mean prediction), ``accel01`` (model-error accel noise 0.1 instead of 0.5),
+``pitot015`` (the pitot's noise stated at its true 0.15 m/s instead of 0.3), and that without
+the zero-sideslip pseudo-measurement (``pitot015nossa``) or with wind walks of 0.1
+(``pitot015walk01``).
 """
 
 from __future__ import annotations
@@ -48,6 +51,10 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "nosideslip": ({}, dict(sideslip=False)),
     "meanstate0": ({}, dict(mean_state=False)),
     "accel01": ({}, dict(accel_std_m_s2_sqrt_s=0.1)),
+    "pitot015": ({}, dict(airspeed_std_m_s=0.15)),
+    "pitot015nossa": ({}, dict(airspeed_std_m_s=0.15, sideslip=False)),
+    "pitot015walk01": ({}, dict(airspeed_std_m_s=0.15, wind_walk_h_m_s_sqrt_s=0.1,
+                                wind_walk_d_m_s_sqrt_s=0.1)),
 }
 CONVERGED_S = 30.0
 
@@ -78,7 +85,7 @@ def main() -> None:
     for name in a.variants:
         sensors, options = VARIANTS[name]
         errs = [airspeed_error_pct(s, sensors, options) for s in specs]
-        print(f"  {name:<11} " + "  ".join(f"{e:+.2f}" for e in errs), flush=True)
+        print(f"  {name:<15} " + "  ".join(f"{e:+.2f}" for e in errs), flush=True)
 
 
 if __name__ == "__main__":
