@@ -19,7 +19,8 @@ heading-offset state), ``nosideslip`` (no zero-sideslip pseudo-measurement), ``m
 (weighted-mean prediction), ``accel01`` (model-error accel noise 0.1 instead of 0.5),
 ``pitot015`` (the pitot's noise stated at its true 0.15 m/s instead of 0.3), and that without
 the zero-sideslip pseudo-measurement (``pitot015nossa``) or with wind walks of 0.1
-(``pitot015walk01``).
+(``pitot015walk01``), with a noiseless IMU and attitude (``pitot015imu0``) or a noiseless
+pitot (``pitot015pitot0``).
 """
 
 from __future__ import annotations
@@ -55,6 +56,10 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     "pitot015nossa": ({}, dict(airspeed_std_m_s=0.15, sideslip=False)),
     "pitot015walk01": ({}, dict(airspeed_std_m_s=0.15, wind_walk_h_m_s_sqrt_s=0.1,
                                 wind_walk_d_m_s_sqrt_s=0.1)),
+    "pitot015imu0": (dict(gyro_noise_rad_s=0.0, gyro_bias_sigma_rad_s=0.0, accel_noise_m_s2=0.0,
+                          accel_bias_sigma_m_s2=0.0, attitude_noise_rad=0.0),
+                     dict(airspeed_std_m_s=0.15)),
+    "pitot015pitot0": (dict(pitot_noise_m_s=0.001), dict(airspeed_std_m_s=0.15)),
 }
 CONVERGED_S = 30.0
 
