@@ -20,7 +20,8 @@ heading-offset state), ``nosideslip`` (no zero-sideslip pseudo-measurement), ``m
 ``pitot015`` (the pitot's noise stated at its true 0.15 m/s instead of 0.3), and that without
 the zero-sideslip pseudo-measurement (``pitot015nossa``) or with wind walks of 0.1
 (``pitot015walk01``), with a noiseless IMU and attitude (``pitot015imu0``) or a noiseless
-pitot (``pitot015pitot0``).
+pitot (``pitot015pitot0``); ``rows5``, ``pitot015rows5`` and ``vanerows5``: the same with
+the air data fused as means of 5 rows (``air_data_rows = 5``).
 """
 
 from __future__ import annotations
@@ -60,6 +61,9 @@ VARIANTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
                           accel_bias_sigma_m_s2=0.0, attitude_noise_rad=0.0),
                      dict(airspeed_std_m_s=0.15)),
     "pitot015pitot0": (dict(pitot_noise_m_s=0.001), dict(airspeed_std_m_s=0.15)),
+    "rows5": ({}, dict(air_data_rows=5)),
+    "pitot015rows5": ({}, dict(airspeed_std_m_s=0.15, air_data_rows=5)),
+    "vanerows5": ({}, dict(aoa=True, air_data_rows=5)),
 }
 CONVERGED_S = 30.0
 

@@ -365,3 +365,31 @@ def test_vane_noise_does_not_bias_the_airspeed_scale():
                        float(np.median(est.airspeed_scale[m]) * sensors.pitot_scale - 1.0))
     assert abs(errs[True][0]) < 0.05 and abs(errs[True][1]) < 0.003, errs
     assert errs[False][0] > 0.5, errs  # the bias the reset removes
+
+
+def test_pitot_noise_drive_along_the_scale_is_cut_by_averaged_air_data():
+    """Campaign-like flight (glides, climbs, circles; no vane), only the pitot's white noise
+    (0.15 m/s at 100 Hz), stated at its true value: fused row by row, the noise drives the
+    airspeed up and the pitot gain down along their unobservable common scale (6.2-6.8 %
+    after 30 s on the first three campaign flights with these sensors); fused as means of 9
+    rows (air_data_rows, the same information in 9 times fewer updates) 0.6-0.8 %."""
+    from hw_sim.campaign import AIRCRAFT, campaign_flights
+
+    clean = {name: 0.0 for name in (
+        "gyro_noise_rad_s", "gyro_bias_sigma_rad_s", "accel_noise_m_s2", "accel_bias_sigma_m_s2",
+        "attitude_noise_rad", "gps_vel_noise_h_m_s", "gps_vel_noise_v_m_s")}
+    sensors = SensorConfig(**clean)
+    spec = campaign_flights(1, duration_s=200.0)[0]
+    run = simulate(spec.plan(), SimConfig(airframe=AIRCRAFT[spec.aircraft], sensors=sensors),
+                   seed=spec.seed)
+    va = run.truth["airspeed_m_s"].to_numpy()
+    errs = {}
+    for rows in (1, 9):
+        est = wind.estimate(run.log, gps_latency_s=sensors.gps_latency_s,
+                            airspeed_std_m_s=sensors.pitot_noise_m_s, air_data_rows=rows)
+        m = est.t > CONVERGED_S
+        errs[rows] = float(np.mean(est.airspeed[m] / va[m] - 1.0))
+    assert errs[1] > 0.04, errs  # the drive, row by row
+    assert abs(errs[9]) < 0.01, errs
+    with pytest.raises(ValueError, match="air_data_rows must be an odd integer >= 1, got 4"):
+        wind.estimate(run.log, air_data_rows=4)

@@ -52,8 +52,10 @@ def setup(options: WindOptions) -> WindSetup:
     """The filter's configuration for ``options`` (see :mod:`estimation.wind.model`)."""
     o = options
     lay = model.layout(bool(o.estimate_scale), o.estimate_bias, bool(o.estimate_heading))
+    avg = math.sqrt(o.air_data_rows)  # the pitot's and the vane's means of n white samples
     r = np.diag(np.array([o.gps_vel_std_h_m_s, o.gps_vel_std_h_m_s, o.gps_vel_std_v_m_s,
-                          o.airspeed_std_m_s, o.aoa_std_rad, o.sideslip_std_rad]) ** 2)
+                          o.airspeed_std_m_s / avg, o.aoa_std_rad / avg,
+                          o.sideslip_std_rad]) ** 2)
     noise = model.ProcessNoise(
         accel_std=float(o.accel_std_m_s2_sqrt_s), gain_walk=float(o.scale_walk_per_sqrt_s),
         heading_walk=float(o.heading_walk_rad_sqrt_s),

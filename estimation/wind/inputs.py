@@ -65,6 +65,19 @@ def _shift_back(t: NDArray[np.float64], values: NDArray[np.float64],
     return out
 
 
+def averaged_rows(values: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """The centred mean of ``n`` (odd) rows at every ``n``-th row (rows 0, n, 2n, ...), NaN
+    elsewhere and where any of the ``n`` is NaN; ``n = 1``: ``values`` unchanged.
+
+    For white noise of standard deviation ``s`` the mean's is ``s / sqrt(n)``: the same
+    information in ``n`` times fewer updates (:class:`WindOptions`, ``air_data_rows``)."""
+    if n == 1:
+        return values
+    out = pd.Series(values).rolling(n, center=True, min_periods=n).mean().to_numpy().copy()
+    out[np.arange(out.size) % n != 0] = np.nan
+    return out
+
+
 def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
     """The arrays of :func:`estimation.wind.estimate` (see :mod:`estimation.wind.model`).
 
@@ -96,11 +109,12 @@ def prepare(log: pd.DataFrame, options: WindOptions, aoa: bool) -> Prepared:
     airborne = np.isfinite(held) & (held > options.min_airspeed_m_s)
     z = np.full((t.size, 6), np.nan)
     z[:, 0:3] = gps
-    z[airborne, 3] = pitot[airborne]
+    n = options.air_data_rows
+    z[airborne, 3] = averaged_rows(pitot, n)[airborne]
     if aoa:
-        z[airborne, 4] = _column(log, "aoa")[airborne] - options.aoa_offset_rad
+        z[airborne, 4] = averaged_rows(_column(log, "aoa"), n)[airborne] - options.aoa_offset_rad
     if options.sideslip:
-        z[airborne, 5] = 0.0
+        z[airborne & (np.arange(t.size) % n == 0), 5] = 0.0
     first = np.flatnonzero(airborne)
     if first.size == 0:
         from estimation.logs import LogError

@@ -135,6 +135,20 @@ class WindOptions:
     the vane is used, ``estimate(aoa=True)``, off without it, where only the sideslip
     pseudo-measurement pushes, less: on the ENAC flight, which has no vane, the reset made the
     smoothed wind worse, RMS(|v_gps - wind| - scale * pitot) 1.20 against 0.78 m/s).
+
+    ``air_data_rows = 1``
+        Fuse the pitot and the vane as the centred means of this many (odd) rows, at every
+        such row, with their noise divided by ``sqrt(air_data_rows)`` (white noise), and the
+        sideslip pseudo-measurement at the same rows (:func:`estimation.wind.inputs.
+        averaged_rows`). The pitot's white noise, like the vane's, drives the airspeed and the
+        pitot gain along their unobservable common scale, the more the more it is trusted: on
+        campaign flights without the vane, with the pitot's true noise (0.15 m/s at 100 Hz)
+        stated, the airspeed comes out 5.3-5.9 % high with a 0.5 % sigma, with 5 rows
+        0.3-0.6 %, and at the default noises 0.45-0.67 % against -0.18..+0.04 %
+        (``benchmarks/wind_scale_bias.py``). Off by default: it assumes a pitot sampled
+        afresh at every row; on the ENAC flight (20 Hz rows, the pitot held over 3-4 of
+        them) the smoothed wind is worse with it (2.26 against 1.92 m/s RMS against the
+        turns, ``benchmarks/wind_turns.py``).
     """
 
     gps_vel_std_h_m_s: float = 0.075
@@ -183,6 +197,7 @@ class WindOptions:
     mean_state: bool = True
     engine: str = "auto"
     polar_reset: bool | None = None
+    air_data_rows: int = 1
 
     @property
     def reset_speed_m_s(self) -> float:
@@ -256,6 +271,10 @@ class WindOptions:
                 self.adapt_iterations, int) or self.adapt_iterations < 1:
             raise ValueError(f"wind option adapt_iterations must be an integer >= 1, got "
                              f"{self.adapt_iterations!r}")
+        n = self.air_data_rows
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1 or n % 2 == 0:
+            raise ValueError(f"wind option air_data_rows must be an odd integer >= 1, got "
+                             f"{n!r}")
         if self.engine not in ENGINES:
             raise ValueError(f"wind option engine must be one of {', '.join(ENGINES)}, got "
                              f"{self.engine!r}")
