@@ -77,7 +77,7 @@ def test_text_summary_and_options(files, capsys):
     d, log, _, _ = files
     code = cli(["flight", "wind", str(log), "--fixed-scale", "--airspeed-scale", "0.96",
                 "--set", "gate_prob=none", "--set", "wind_walk_h_m_s_sqrt_s=0.4",
-                "-o", str(d / "text.csv")])
+                "--set", "air_data_rows=3", "-o", str(d / "text.csv")])  # an integer option
     out = capsys.readouterr().out
     assert code == 0
     assert "mean wind N" in out and "airspeed scale 0.960 +- 0.000" in out
@@ -117,6 +117,7 @@ def test_holdout_and_a_straight_log_warns(files, capsys, tmp_path):
     (["{log}", "--aircraft", "missing.toml"], "missing.toml"),
     (["{log}", "--aoa", "--set", "engine=fortran"], "engine"),
     (["{log}", "--set", "estimate_heading=maybe"], "estimate_heading"),
+    (["{log}", "--set", "air_data_rows=4"], "air_data_rows must be an odd integer"),
 ])
 def test_bad_input_is_one_line_and_exit_2(files, capsys, argv_tail, needle):
     d, log, _, nopitot = files

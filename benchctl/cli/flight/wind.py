@@ -72,6 +72,10 @@ def _value(text: str) -> Any:
     if low in ("false", "no", "off"):
         return False
     try:
+        return int(text)  # an integer option (air_data_rows, adapt_iterations) stays one
+    except ValueError:
+        pass
+    try:
         return float(text)
     except ValueError:
         return text.strip()
