@@ -12,6 +12,7 @@ import pandas as pd
 
 from benchctl.errors import BenchctlError
 from benchctl.store import read as rd
+from benchctl.store.damage import file_errors, quick_check
 from benchctl.store.write import RunStore
 
 HELP = "list, show and export recorded runs (steady points, raw sample streams)"
@@ -58,7 +59,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """``benchctl runs ACTION``: list, show or export."""
     actions = {"list": run_list, "show": run_show, "export": run_export}
-    with rd.file_errors(args.db):  # the file damaged, a disk error, locked: one line
+    with file_errors(args.db):  # the file damaged, a disk error, locked: one line
         return actions[args.runs_command](args)
 
 
@@ -180,7 +181,7 @@ def run_export(args: argparse.Namespace) -> int:
             outdir = Path(args.output) if args.output else Path(".")
             if outdir.exists() and not outdir.is_dir():
                 raise BenchctlError(f"-o {outdir}: with --raw, -o is a directory")
-            problems = rd.quick_check(args.db)
+            problems = quick_check(args.db)
             if problems:  # every stream is read: a damaged page would stop it half-written
                 raise BenchctlError(f"{args.db}: the run store is damaged "
                                     f"({'; '.join(problems)[:200]}); nothing exported")

@@ -8,7 +8,6 @@ class, one column per dataclass field (``float`` -> REAL, ``int`` and ``bool`` -
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -16,7 +15,6 @@ import os
 import sqlite3
 import time
 import typing
-from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from operator import attrgetter
@@ -28,6 +26,7 @@ import pandas as pd
 
 from benchctl import samples as _samples
 from benchctl.errors import BenchctlError
+from benchctl.store.damage import file_errors
 
 SCHEMA_APPLICATION = "benchctl.runstore"
 SCHEMA_VERSION = 1
@@ -303,43 +302,6 @@ def read_steady_points(conn: sqlite3.Connection, run_id: int) -> list[_samples.S
     return out
 
 
-def damaged(path: str | Path, exc: sqlite3.DatabaseError) -> BenchctlError:
-    """The one-line error of a store that SQLite cannot read (a damaged file, a disk
-    error): a corrupt store is the user's file, not a bug."""
-    return BenchctlError(f"{path}: cannot read the run store ({exc}); check it with "
-                         f"`sqlite3 {path} 'PRAGMA integrity_check'` or restore a copy")
-
-
-@contextlib.contextmanager
-def file_errors(path: str | Path) -> Iterator[None]:
-    """Turn SQLite's errors about the file (damaged, a disk error, locked) into
-    :func:`damaged`'s one line; a wrong statement (``ProgrammingError``, an
-    ``IntegrityError``) is a bug and keeps its traceback."""
-    try:
-        yield
-    except (sqlite3.ProgrammingError, sqlite3.IntegrityError):
-        raise
-    except sqlite3.DatabaseError as exc:
-        raise damaged(path, exc) from exc
-
-
-def quick_check(path: str | Path) -> list[str]:
-    """SQLite's ``PRAGMA quick_check`` of the store at ``path``, read-only: ``[]`` where the
-    file is sound, else its first problems (a bit flip in a page is found here, before any
-    export file is written)."""
-    uri = Path(path).resolve().as_uri() + "?mode=ro"
-    try:
-        conn = sqlite3.connect(uri, uri=True)
-        try:
-            rows = conn.execute("PRAGMA quick_check(5)").fetchall()
-        finally:
-            conn.close()
-    except sqlite3.DatabaseError as exc:
-        return [str(exc)]
-    problems = [" ".join(str(r[0]).split()) for r in rows]
-    return [] if problems == ["ok"] else problems
-
-
 def read_samples(conn: sqlite3.Connection, path: str, run_id: int, kind: str) -> pd.DataFrame:
     table = TABLES_BY_KIND.get(kind)
     if table is None:
@@ -347,16 +309,12 @@ def read_samples(conn: sqlite3.Connection, path: str, run_id: int, kind: str) ->
                             f"(one of {', '.join(SAMPLE_KINDS)})")
     cur = conn.cursor()
     cur.row_factory = None  # plain tuples: fast, and what pandas expects
-    try:
+    with file_errors(path):
         cur.execute(
             f"SELECT {', '.join(table.fields)} FROM {table.table} WHERE run_id = ? "
             "ORDER BY t, rowid", (int(run_id),),
         )
         rows = cur.fetchall()
-    except (sqlite3.ProgrammingError, sqlite3.IntegrityError):
-        raise  # a wrong statement is a bug
-    except sqlite3.DatabaseError as exc:
-        raise damaged(path, exc) from exc
     df = pd.DataFrame(rows, columns=list(table.fields))
     dtypes = {"REAL": "float64", "INTEGER": "int64", "TEXT": "object"}
     for name, sql in zip(table.fields, table.sql_types, strict=True):

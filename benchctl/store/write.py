@@ -34,6 +34,7 @@ from benchctl import __version__
 from benchctl.errors import BenchctlError
 from benchctl.samples import Sample, SteadyPoint
 from benchctl.store import read as rd
+from benchctl.store.damage import file_errors
 
 FINAL_STATUSES = frozenset({"completed", "tripped", "aborted", "failed"})
 #: A running run whose writer has not committed for this long is taken as dead.
@@ -113,7 +114,7 @@ class RunStore:
         self._wconn = self._connect()
         rconn = None
         try:
-            with rd.file_errors(self.path):  # a damaged page: one line, not a traceback
+            with file_errors(self.path):  # a damaged page: one line, not a traceback
                 self._init_schema()
                 self._rconn = rconn = self._connect()
                 self.interrupted_on_open = self.mark_interrupted()
@@ -174,7 +175,7 @@ class RunStore:
         list of int
             The ids marked now.
         """
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             dead = rd.dead_runs(self._rconn, self._host, self._boot, HEARTBEAT_TIMEOUT_S)
         marked = []
         for r in dead:
@@ -421,29 +422,29 @@ class RunStore:
     def runs(self) -> pd.DataFrame:
         """One row per run: id, started_utc, ended_utc, status, plan, prop, n_points,
         n_samples (committed counts)."""
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             return rd.read_runs(self._read())
 
     def metadata(self, run_id: int) -> dict:
         """The metadata snapshot given to :meth:`start_run` (plus ``host``,
         ``software_version``)."""
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             return rd.loads(rd.run_row(self._read(), str(self.path), run_id)["metadata"])
 
     def run_info(self, run_id: int) -> dict[str, Any]:
         """The run's record: status, times, pid, host, counts, ``summary``, ``t0`` (the
         host monotonic time at :meth:`start_run`, the time axis of events and samples)."""
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             return rd.run_info(rd.run_row(self._read(), str(self.path), run_id))
 
     def status(self, run_id: int) -> str:
         """``running``, ``completed``, ``tripped``, ``aborted``, ``failed`` or
         ``interrupted``."""
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             return str(rd.run_row(self._read(), str(self.path), run_id)["status"])
 
     def _for_run(self, run_id: int, read: Any, *args: Any) -> pd.DataFrame:
-        with self._rlock, rd.file_errors(self.path):
+        with self._rlock, file_errors(self.path):
             rd.run_row(self._read(), str(self.path), run_id)  # an unknown id fails here
             return read(self._read(), *args)
 
