@@ -77,7 +77,10 @@ def _value(text: str) -> object:
     low = text.lower()
     if low in ("true", "false"):
         return low == "true"
-    return float(text)
+    try:
+        return int(text)  # an integer option (air_data_rows) stays one
+    except ValueError:
+        return float(text)
 
 
 def main(argv: list[str] | None = None) -> None:
