@@ -10,7 +10,8 @@ minus the reference, with the RMS and median of ``|difference|`` and the 95 % el
 the reference's alone). ``--all`` keeps every turn whatever its airspeed variation and fit
 RMS (the screening is then only the fix count, duration and coverage).
 
-Usage: ``python benchmarks/wind_turns.py [PATH] [--all] [--gps-latency-s 0]``; PATH defaults
+Usage: ``python benchmarks/wind_turns.py [PATH] [--all] [--gps-latency-s 0] [--set NAME=VALUE]``;
+PATH defaults
 to the ENAC flight, ``$BENCHCTL_REFDATA/enac-flight-a/export_wind_est.csv``, else
 ``../shared/data/enac-flight-a/export_wind_est.csv`` relative to the repository (the set is
 not in the project: no licence to redistribute).
@@ -39,22 +40,33 @@ NO_VANE = {"wind_d_tau_s": 5.0, "wind_walk_d_m_s_sqrt_s": 0.02, "wind_prior_std_
 """The ENAC flight has no vane: the vertical wind held near zero (README, Wind estimation)."""
 
 
-def estimates(path: Path, log: pd.DataFrame, latency: float
+def estimates(path: Path, log: pd.DataFrame, latency: float, options: dict | None = None
               ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
     """The wind estimates to compare: name -> (t, wind (N, 3), covariance (N, 3, 3) or
     None): the onboard Paparazzi estimator of the file and the SR-UKF, smoothed and
     filtered, with the defaults (the heading offset estimated where observable) and without
-    the heading-offset state."""
+    the heading-offset state; ``options``: more wind options for all of them."""
     t, w = wind.onboard_paparazzi_wind(path)
     out: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {
         "onboard Paparazzi": (t, w, None)}
     for label, extra in (("SR-UKF", {}), ("SR-UKF without heading offset",
                                           {"estimate_heading": False})):
         for smooth in (True, False):
-            est = wind.estimate(log, smooth=smooth, gps_latency_s=latency, **NO_VANE, **extra)
+            est = wind.estimate(log, smooth=smooth, gps_latency_s=latency,
+                                **{**NO_VANE, **(options or {}), **extra})
             out[f"{label}, {'smoothed' if smooth else 'filtered'}"] = (
                 est.t, est.wind, est.wind_cov)
     return out
+
+
+def _value(text: str) -> object:
+    """A ``--set`` value: true/false, an integer, else a float."""
+    if text.lower() in ("true", "false"):
+        return text.lower() == "true"
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
 
 
 def default_path() -> Path:
@@ -78,7 +90,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="keep turns whatever their airspeed CV and fit RMS")
     ap.add_argument("--gps-latency-s", type=float, default=0.0,
                     help="GPS velocity latency, s (yaw and pitot are taken that much earlier)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a wind option for the SR-UKF runs, e.g. air_data_rows=5 (repeatable)")
     args = ap.parse_args(argv)
+    options = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     if args.path is None:
         args.path = default_path()
     try:
@@ -103,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
               f"E {corr[1]:+.2f}); pitot scale {s['pitot_scale']:.3f}; heading offset "
               f"{np.degrees(s['heading_offset_rad']):+.1f} deg")
     verdicts = []
-    for name, (t, w, cov) in estimates(args.path, log, args.gps_latency_s).items():
+    for name, (t, w, cov) in estimates(args.path, log, args.gps_latency_s, options).items():
         cmp = wind.compare(ref, t, w, cov)
         print(f"\n{name} - reference per turn (m/s)")
         print(cmp.to_frame()[["t_start_s", "est_n", "est_e", "diff_n", "diff_e", "diff_m_s",

@@ -148,7 +148,7 @@ class WindOptions:
         (``benchmarks/wind_scale_bias.py``). Off by default: it assumes a pitot sampled
         afresh at every row; on the ENAC flight (20 Hz rows, the pitot held over 3-4 of
         them) the smoothed wind is worse with it (2.26 against 1.92 m/s RMS against the
-        turns, ``benchmarks/wind_turns.py``).
+        turns; 3 rows: 2.10; ``benchmarks/wind_turns.py --set air_data_rows=5``).
     """
 
     gps_vel_std_h_m_s: float = 0.075
