@@ -142,15 +142,23 @@ def _rss_after_each_flight(manifest: Path, mode: str) -> dict:
 
 @pytest.mark.timeout(600)
 def test_a_workers_memory_stops_growing_after_its_first_flights(campaign: dict) -> None:
-    """The worker's task, eight flights one after the other in one process: from the third
-    to the eighth its resident memory grows by less than half of one log's frame (measured
-    here: 0.1 MiB against a 2.9 MiB frame). The same check with every frame kept (the fault
-    the issue names) sees at least two frames' growth over those five flights."""
+    """The worker's task, eight flights one after the other in one process: the lowest
+    resident memory after flights 6-8 exceeds the lowest after flights 3-5 by less than half
+    of one log's frame (2.9 MiB). The lowest, not the last: without any leak the resident
+    set steps between two levels 1.8 MiB apart from one flight to the next (415.4 and 417.2
+    MiB in a CI replica, where last - third was 1.8 MiB), and a flight can leave a transient
+    peak (with frames kept: 341.9, 360.2, 350.6 MiB after flights 3-5); a leak raises the
+    floor. The same check with every frame kept (the fault the issue names) sees more than
+    two frames."""
+
+    def growth(rss: list[float]) -> float:
+        return min(rss[5:8]) - min(rss[2:5])
+
     clean = _rss_after_each_flight(campaign["manifest"], "clean")
     frame = clean["frame_mib"]
-    assert clean["rss"][-1] - clean["rss"][2] < 0.5 * frame, clean
+    assert len(clean["rss"]) == 8 and growth(clean["rss"]) < 0.5 * frame, clean
     leaky = _rss_after_each_flight(campaign["manifest"], "keep")
-    assert leaky["rss"][-1] - leaky["rss"][2] > 2 * frame, leaky
+    assert growth(leaky["rss"]) > 2 * frame, leaky
 
 
 @pytest.mark.timeout(900)
