@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 from scipy.stats import chi2
 
+from benchctl.cli.flight.wind import option_value
 from estimation import wind
 from hw_sim.flight import Phase, Plan, SensorConfig, SimConfig, ThermalSpec, WindSpec, simulate
 
@@ -73,16 +74,6 @@ def one(args: tuple[float, str, int, dict]) -> dict[str, object]:
     return out
 
 
-def _value(text: str) -> object:
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    try:
-        return int(text)  # an integer option (air_data_rows) stays one
-    except ValueError:
-        return float(text)
-
-
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--seeds", type=int, default=9, help="flights per cell (default 9)")
@@ -93,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a WindOptions field for every run; repeatable")
     a = p.parse_args(argv)
-    options = {k: _value(v) for k, v in (s.split("=", 1) for s in a.set)}
+    options = {k: option_value(v) for k, v in (s.split("=", 1) for s in a.set)}
     if a.adapt_walk:
         options["adapt_wind_walk"] = True
     print(f"options: {options or 'defaults'}; {a.seeds} seeds per cell")

@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from benchctl import reference_data
+from benchctl.cli.flight.wind import option_value
 from estimation import logs, wind
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
@@ -59,16 +60,6 @@ def estimates(path: Path, log: pd.DataFrame, latency: float, options: dict | Non
     return out
 
 
-def _value(text: str) -> object:
-    """A ``--set`` value: true/false, an integer, else a float."""
-    if text.lower() in ("true", "false"):
-        return text.lower() == "true"
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
-
-
 def default_path() -> Path:
     """The ENAC export: ``reference_data.path("enac-flight-a")``, else the shared data next
     to the repository; exits with the reason (the set, its licence, ``BENCHCTL_REFDATA``)
@@ -93,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a wind option for the SR-UKF runs, e.g. air_data_rows=5 (repeatable)")
     args = ap.parse_args(argv)
-    options = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
+    options = {k: option_value(v) for k, v in (item.split("=", 1) for item in args.set)}
     if args.path is None:
         args.path = default_path()
     try:

@@ -63,7 +63,9 @@ def add_wind_parser(fs: argparse._SubParsersAction) -> None:
     w.set_defaults(func=run_wind)
 
 
-def _value(text: str) -> Any:
+def option_value(text: str) -> Any:
+    """A ``--set NAME=VALUE`` value: none/null, a boolean word, an integer, a float, else the
+    text (the benchmarks' ``--set`` reads values the same way)."""
     low = text.strip().lower()
     if low in ("none", "null"):
         return None
@@ -104,7 +106,7 @@ def wind_options(args: argparse.Namespace) -> dict[str, Any]:
         if not sep or name not in names:
             raise BenchctlError(f"--set {item!r}: expected NAME=VALUE with NAME one of "
                                 f"{', '.join(sorted(names))}")
-        out[name] = _value(value)
+        out[name] = option_value(value)
     try:
         WindOptions.from_dict(out)
     except ValueError as exc:
