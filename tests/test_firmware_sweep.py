@@ -48,7 +48,9 @@ def test_a_static_8_point_sweep_runs_unchanged_on_the_firmware(firmware_elf: Pat
     calibration is 2 s + 3 s, as an operator of this board would take it), rpm within 0.1 %,
     voltage and current within the INA226's LSB plus 4 standard errors of the simulated
     supply noise; no sentence lost or bad."""
-    sim = _fil(firmware_elf, kiss=False, dronecan=False, slcan=False).start()
+    sim = _fil(firmware_elf, kiss=False, dronecan=False, slcan=False)
+    sim.daq.lines = []  # what the firmware sent: tells a loss on the board from one in transit
+    sim.start()
     try:
         b = open_bench(sim, str(tmp_path / "runs.db"), tare_s=2.0, load_s=3.0)
         try:
@@ -77,13 +79,36 @@ def test_a_static_8_point_sweep_runs_unchanged_on_the_firmware(firmware_elf: Pat
                 tr["voltage_v"], abs=BUS_LSB_V + 4 * cfg.voltage_noise_v / n**0.5)
             assert p["current_a"] == pytest.approx(
                 tr["current_a"], abs=CURRENT_LSB_A + 4 * cfg.current_noise_a / n**0.5)
-        assert summary["lost"] == {"daq": 0}, (summary, sim.daq_port.overflow_drops)
+        assert summary["lost"] == {"daq": 0}, (
+            summary, sim.daq_port.overflow_drops, _sent_gaps(sim.daq.lines),
+            sim.daq.harness.counters(), sim.daq.harness.hx_counters())
         assert stats.lost == 0 and stats.frames_bad == 0, stats.bad_reasons
         # simavr stamps a pin edge at an instruction boundary: +-1 cycle (62.5 ns)
         assert not sim.daq.armed and sim.daq.driven_pulse_us == pytest.approx(1000, abs=0.5)
     finally:
         sim.stop()
     assert sim.error is None
+
+
+def _sent_gaps(lines: list[tuple[float, bytes]] | None) -> dict[str, list[tuple[float, int]]]:
+    """(sim time, missing count) of every sequence gap in what the firmware itself sent, per
+    sentence kind: gaps here are the board's (a full transmit ring, a failed INA226 or pitot
+    read); a host-side loss with none here was lost between the board and the host."""
+    last: dict[str, int] = {}
+    gaps: dict[str, list[tuple[float, int]]] = {}
+    for t_s, line in lines or []:
+        try:
+            s = bdaq.parse_line(line)
+        except (FrameError, bdaq.SentenceError):
+            continue
+        seq = getattr(s, "seq", None)
+        if seq is None:
+            continue
+        kind = type(s).__name__
+        if kind in last and (seq - last[kind]) % 65536 > 1:
+            gaps.setdefault(kind, []).append((t_s, (seq - last[kind]) % 65536 - 1))
+        last[kind] = seq
+    return gaps
 
 
 def _random_bad_lines(n: int, rng: np.random.Generator) -> list[bytes]:
