@@ -11,6 +11,8 @@ simulator's default sensors: pitot reading 1.04 x true, no heading error) and ``
 median horizontal wind error after 30 s (median over the seeds, filtered / smoothed), the
 worst seed's, the largest heading-offset error, the largest airspeed-scale error, and the
 NEES of the wind pooled over the seeds (samples 10 s apart) with its two-sided 95 % band.
+The filtered NEES is the filter's own covariance; the smoothed one is the estimate's bounds
+(``wind_cov``), which with ``--set turbulence_floor=true`` include the turbulence floor.
 
 Usage: ``python benchmarks/wind_accuracy.py [--seeds 9] [--w20 0 7.7 15.4] [--jobs 2]
 [--adapt-walk] [--set NAME=VALUE ...]``

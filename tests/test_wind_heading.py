@@ -60,7 +60,9 @@ def test_heading_offset_and_pitot_gain_found_on_circles(offset_flight):
     est = wind.estimate(offset_flight.log, smooth=True, aoa=True, **OPTS)
     s = est.summary()
     assert s["estimated"] == {"airspeed_scale": True, "heading_offset": True}
-    assert s["warnings"] == []
+    # no observability warning; the one warning is the turbulence floor (1.2 % of scale,
+    # 2.7 times the reported sigma: estimation.wind.floor)
+    assert len(s["warnings"]) == 1 and "turbulence on these circles" in s["warnings"][0]
     assert abs(s["heading_offset_deg"] - 5.0) < 1.0, s["heading_offset_deg"]
     assert 0.05 < s["heading_offset_std_deg"] < 1.0
     assert abs(s["airspeed_scale"] * PITOT - 1.0) < 0.02, s["airspeed_scale"]

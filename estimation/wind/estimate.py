@@ -21,6 +21,7 @@ from estimation.filters.sigma import SigmaWeights
 from estimation.wind import model
 from estimation.wind.adapt import WalkAdapter
 from estimation.wind.diagnostics import InnovationRecorder
+from estimation.wind.floor import TurbulenceFloor, air_velocity_ned, measure, measured_noise
 from estimation.wind.inputs import Prepared, prepare
 from estimation.wind.options import WindOptions
 from estimation.wind.result import WindEstimate
@@ -264,6 +265,12 @@ def estimate(log: pd.DataFrame, smooth: bool = False, aoa: bool = False,
     prep = prepare(log, opts, aoa)
     engine = resolve_engine(opts.engine)
     cfg, filtered, passes = adapted_filter(prep.options, prep, engine)
+    if opts.noise_from_log:  # a second pass with the walks and white noise the log shows
+        first = _assemble(log, prep, cfg, filtered, None, engine, passes, aoa)
+        assert first.turbulence_floor is not None
+        prep = prepare(log, measured_noise(prep.options, first.turbulence_floor), aoa)
+        cfg, filtered, more = adapted_filter(prep.options, prep, engine)
+        passes += more
     smoothed = run_smoother(cfg, prep, filtered, engine) if smooth else None
     return _assemble(log, prep, cfg, filtered, smoothed, engine, passes, aoa)
 
@@ -297,6 +304,12 @@ def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: Filte
     speed = np.linalg.norm(vb, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         beta = np.arcsin(np.clip(vb[:, 1] / speed, -1.0, 1.0))
+    alpha = np.arctan2(vb[:, 2], vb[:, 0])
+    floor = measure(prep.t, prep.u, np.arctan2(prep.u[:, 12], prep.u[:, 9]), prep.gps_velocity,
+                    prep.pitot, scale, alpha, beta, heading, prep.airborne)
+    if cfg.options.turbulence_floor:
+        air = air_velocity_ned(prep.u, speed, alpha, beta, heading)
+        _apply_floor(floor, cov, air, scale, scale_std, heading_std, ic >= 0, ih >= 0)
     lat = log["lat_deg"].to_numpy(dtype=np.float64) if "lat_deg" in log.columns else None
     lon = log["lon_deg"].to_numpy(dtype=np.float64) if "lon_deg" in log.columns else None
     if lat is not None:
@@ -304,10 +317,40 @@ def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: Filte
         lon = pd.Series(lon).interpolate(limit_area="inside").to_numpy()
     return WindEstimate(
         t=prep.t, wind=x[:, 3:6].copy(), wind_cov=cov, airspeed_scale=scale,
-        airspeed_scale_std=scale_std, airspeed=speed, alpha=np.arctan2(vb[:, 2], vb[:, 0]),
+        airspeed_scale_std=scale_std, airspeed=speed, alpha=alpha,
         beta=beta, imu_bias=x[:, ib:ib + 3].copy() if ib >= 0 else None,
         airborne=prep.airborne, pitot=prep.pitot, gps_velocity=prep.gps_velocity,
         filtered=filtered, smoothed_result=smoothed, options=cfg.options, aoa=aoa,
         engine=engine, filter_passes=passes, lat_deg=lat, lon_deg=lon,
         heading_offset=heading, heading_offset_std=heading_std,
-        observability=prep.observability, wind_walk=prep.u[:, 18:21].copy())
+        observability=prep.observability, wind_walk=prep.u[:, 18:21].copy(),
+        turbulence_floor=floor)
+
+
+def _apply_floor(floor: TurbulenceFloor, cov: NDArray[np.float64], air: NDArray[np.float64],
+                 scale: NDArray[np.float64], scale_std: NDArray[np.float64],
+                 heading_std: NDArray[np.float64], scale_estimated: bool,
+                 heading_estimated: bool) -> None:
+    """Add the floor (in place) where the calibration is learned (:mod:`estimation.wind.
+    floor`): on the horizontal wind covariance ``sigma_h^2 t t^T`` for an estimated scale and
+    ``sigma_h^2 n n^T`` for an estimated heading offset (``t`` the unit horizontal air
+    velocity ``air``, ``n`` it turned by +90 deg; both: ``sigma_h^2 I``), and ``sigma_h / V``
+    in quadrature on the relative scale sigma and the heading offset's sigma."""
+    if floor.wind_std_m_s <= 0 or not (scale_estimated or heading_estimated):
+        return
+    h = air[:, :2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = h / np.linalg.norm(h, axis=1)[:, None]
+    t = np.where(np.isfinite(t), t, 0.0)
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    add = np.zeros((t.shape[0], 2, 2))
+    if scale_estimated:
+        add += np.einsum("ki,kj->kij", t, t)
+    if heading_estimated:
+        add += np.einsum("ki,kj->kij", n, n)
+    cov[:, :2, :2] += floor.wind_std_m_s ** 2 * add
+    rel = floor.relative
+    if scale_estimated:
+        scale_std[:] = np.hypot(scale_std, scale * rel)
+    if heading_estimated:
+        heading_std[:] = np.hypot(heading_std, rel)

@@ -149,6 +149,31 @@ class WindOptions:
         afresh at every row; on the ENAC flight (20 Hz rows, the pitot held over 3-4 of
         them) the smoothed wind is worse with it (2.26 against 1.92 m/s RMS against the
         turns; 3 rows: 2.10; ``benchmarks/wind_turns.py --set air_data_rows=5``).
+
+    ``turbulence_floor = False``
+        Add the turbulence floor of a calibration learned on circles
+        (:mod:`estimation.wind.floor`: the gusts' circle harmonic, which no estimator can
+        tell from a pitot-gain and a heading error, with the gust rate measured in the log's
+        wind triangle) to the reported bounds: ``sigma_h^2`` on the horizontal wind
+        covariance, ``sigma_h / V`` in quadrature on the scale's relative sigma and the
+        heading offset's, where either is estimated and the flight circles. It is measured
+        and in ``summary()["turbulence_floor"]`` either way, with a warning where it exceeds
+        twice a reported sigma.
+    ``noise_from_log = False``
+        A second filter pass with the wind walks and the horizontal GPS and pitot noise
+        measured from the first pass's wind triangle (:func:`estimation.wind.floor.
+        measured_noise`); the values used are in ``summary()["noise"]``.
+
+        Both are off by default. Smoothed NEES on 9 simulated circling flights per level
+        (``benchmarks/wind_accuracy.py --seeds 9``; band [2.56, 3.48]), calm / light /
+        moderate: defaults 0.40 / 3.46 / 24.8; with the floor 0.40 / 1.72 / 5.34; with both
+        0.82 / 1.67 / 3.20 (0.49 / 1.83 / 3.22 with the heading 5 deg off and the pitot at
+        0.8): the floor fixes the moderate bounds and makes the light ones too wide. On the
+        ENAC flight the floor is 6.8 % of scale and 3.9 deg (the warning fires), and
+        ``noise_from_log`` (a walk of 1.67 m/s/sqrt(s)) brings the smoothed wind to within
+        1.34 m/s RMS of the airspeed-free turn reference against 1.92 at the defaults
+        (``benchmarks/wind_turns.py --set noise_from_log=true``). The second pass costs a
+        filter run, so the 1-hour speed goal is stated without it.
     """
 
     gps_vel_std_h_m_s: float = 0.075
@@ -198,6 +223,8 @@ class WindOptions:
     engine: str = "auto"
     polar_reset: bool | None = None
     air_data_rows: int = 1
+    turbulence_floor: bool = False
+    noise_from_log: bool = False
 
     @property
     def reset_speed_m_s(self) -> float:
@@ -247,7 +274,7 @@ class WindOptions:
             if v is not None and not isinstance(v, bool):
                 raise ValueError(f"wind option {name} must be true, false or None, got {v!r}")
         for name in ("estimate_bias", "adapt_model_noise", "sideslip", "mean_state",
-                     "adapt_wind_walk"):
+                     "adapt_wind_walk", "turbulence_floor", "noise_from_log"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"wind option {name} must be true or false, got "
                                  f"{getattr(self, name)!r}")

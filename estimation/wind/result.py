@@ -13,19 +13,26 @@ from numpy.typing import NDArray
 
 from estimation.filters.result import FilterResult
 from estimation.wind.diagnostics import innovation_diagnostics
+from estimation.wind.floor import TurbulenceFloor
 from estimation.wind.model import GROUPS
 from estimation.wind.observability import Observability
 from estimation.wind.options import WindOptions
 
 SCHEMA = "benchctl.wind/2"
 """/2 (issue 14): the heading offset, the observability decisions and warnings, the
-innovation diagnostics; ``estimate_scale`` is decided from the log unless given."""
+innovation diagnostics; ``estimate_scale`` is decided from the log unless given; then
+``turbulence_floor`` (:mod:`estimation.wind.floor`)."""
 FRAME_COLUMNS = ("time_s", "wind_n", "wind_e", "wind_d", "wind_n_std", "wind_e_std",
                  "wind_d_std", "airspeed_scale", "airspeed_scale_std", "airspeed_m_s", "alpha",
                  "beta", "airborne", "heading_offset_rad", "heading_offset_std_rad")
 UPDRAFT_THRESHOLD_M_S = 0.5
 UPDRAFT_MIN_DURATION_S = 5.0
 UPDRAFT_SMOOTHING_S = 2.0
+NOISE_REPORTED = ("wind_walk_h_m_s_sqrt_s", "wind_walk_d_m_s_sqrt_s", "gps_vel_std_h_m_s",
+                  "airspeed_std_m_s")
+"""The noises ``summary()["noise"]`` reports (measured from the log with ``noise_from_log``)."""
+FLOOR_WARN_RATIO = 2.0
+"""A turbulence floor more than this many times the reported sigma is warned of."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +98,7 @@ class WindEstimate:
     heading_offset_std: NDArray[np.float64] | None = None
     observability: Observability | None = None
     wind_walk: NDArray[np.float64] | None = None
+    turbulence_floor: TurbulenceFloor | None = None
 
     @property
     def smoothed(self) -> bool:
@@ -193,12 +201,35 @@ class WindEstimate:
             "estimated": {"airspeed_scale": bool(self.options.estimate_scale),
                           "heading_offset": bool(self.options.estimate_heading)},
             "observability": obs.to_dict() if obs is not None else None,
-            "warnings": list(obs.warnings) if obs is not None else [],
+            "turbulence_floor": None if self.turbulence_floor is None else {
+                **self.turbulence_floor.to_dict(),
+                "applied": bool(self.options.turbulence_floor)},
+            "warnings": [*(obs.warnings if obs is not None else ()), *self._floor_warning(k)],
             "covariance_repairs": int((self.smoothed_result or f).repairs),
             "accel_std_m_s2_sqrt_s": float(self.options.accel_std_m_s2_sqrt_s),
             "sideslip_std_rad": float(self.options.sideslip_std_rad),
+            "noise": {name: float(getattr(self.options, name)) for name in NOISE_REPORTED}
+            | {"from_log": bool(self.options.noise_from_log)},
             "filter_passes": int(self.filter_passes),
         }
+
+    def _floor_warning(self, k: int) -> list[str]:
+        """One line when the turbulence floor exceeds the reported sigma of an estimated
+        scale or heading offset by :data:`FLOOR_WARN_RATIO` and is not applied."""
+        fl = self.turbulence_floor
+        if fl is None or self.options.turbulence_floor or fl.relative <= 0:
+            return []
+        sig = [float(self.airspeed_scale_std[k] / self.airspeed_scale[k])
+               if self.options.estimate_scale else math.inf,
+               float(self.heading_offset_std[k]) if self.options.estimate_heading
+               and self.heading_offset_std is not None else math.inf]
+        if not min(sig) * FLOOR_WARN_RATIO < fl.relative:
+            return []
+        return [f"turbulence on these circles (gust rate {fl.gust_rate_m_s2:.4f} m/s^2, "
+                f"radius {fl.radius_m:.0f} m) limits the pitot gain and the heading offset to "
+                f"+-{100 * fl.relative:.1f} % / {math.degrees(fl.relative):.1f} deg, more than "
+                f"the reported sigma: set turbulence_floor=true to include it, or calibrate on "
+                f"straight legs"]
 
 
 def _num(v: SupportsFloat) -> float | None:

@@ -144,6 +144,21 @@ def _fmt(x: Any, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
+def _print_floor(summary: dict[str, Any]) -> None:
+    """The turbulence floor and the noises used (estimation.wind.floor)."""
+    fl, noise = summary.get("turbulence_floor"), summary["noise"]
+    if fl is not None:
+        print(f"turbulence gust rate {_fmt(fl['gust_rate_m_s2'], '.4f')} m/s^2, turn radius "
+              f"{_fmt(fl['radius_m'], '.0f')} m: floor {_fmt(fl['wind_std_m_s'], '.2f')} m/s "
+              f"of wind, {_fmt(fl['scale_floor'], '.1%')} of scale, "
+              f"{_fmt(fl['heading_floor_deg'], '.1f')} deg of heading "
+              f"({'in' if fl['applied'] else 'not in'} the bounds)")
+    print(f"noise     wind walk {noise['wind_walk_h_m_s_sqrt_s']:.3g} / "
+          f"{noise['wind_walk_d_m_s_sqrt_s']:.3g} m/s/sqrt(s), GPS "
+          f"{noise['gps_vel_std_h_m_s']:.3g} m/s, pitot {noise['airspeed_std_m_s']:.3g} m/s "
+          f"({'measured from the log' if noise['from_log'] else 'stated'})")
+
+
 def _print_text(summary: dict[str, Any], path: str) -> None:
     print(f"wind      {path} ({'smoothed' if summary['smoothed'] else 'filtered'}, "
           f"{'with' if summary['aoa'] else 'no'} AoA, engine {summary['engine']})")
@@ -169,6 +184,7 @@ def _print_text(summary: dict[str, Any], path: str) -> None:
           f"{_fmt(summary['heading_offset_std_deg'], '.2f')} deg (AHRS yaw - true yaw; "
           f"{'estimated' if est['heading_offset'] else 'held'}), airspeed scale "
           f"{'estimated' if est['airspeed_scale'] else 'held'}")
+    _print_floor(summary)
     for warning in summary["warnings"]:
         print(f"warning: {warning}")
     inn = summary["innovations"]
