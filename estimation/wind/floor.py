@@ -197,7 +197,9 @@ def measured_noise(options: WindOptions, floor: TurbulenceFloor) -> WindOptions:
       (sigma_gps,h^2 + sigma_pitot^2)))``, kept within [0.1, 10]: their ratio stays the
       data sheets'.
 
-    Unchanged where a rate or ``c0`` could not be measured."""
+    Unchanged where a rate or ``c0`` could not be measured. The rates are the first pass's
+    (filtered); ``summary()["turbulence_floor"]`` reports the second pass's, which can differ
+    (on the default simulated flight 0.0007 against 0.0001 m/s^2)."""
     o, v = options, floor.speed_m_s
     changes: dict[str, Any] = {}
     lo = float(o.wind_walk_min_m_s_sqrt_s)
