@@ -266,28 +266,36 @@ def estimate(log: pd.DataFrame, smooth: bool = False, aoa: bool = False,
     engine = resolve_engine(opts.engine)
     cfg, filtered, passes = adapted_filter(prep.options, prep, engine)
     if opts.noise_from_log:  # a second pass with the walks and white noise the log shows
-        first = _assemble(log, prep, cfg, filtered, None, engine, passes, aoa)
-        assert first.turbulence_floor is not None
-        prep = prepare(log, measured_noise(prep.options, first.turbulence_floor), aoa)
+        floor = _floor(prep, _states(prep, cfg, filtered))
+        prep = prepare(log, measured_noise(prep.options, floor), aoa)
         cfg, filtered, more = adapted_filter(prep.options, prep, engine)
         passes += more
     smoothed = run_smoother(cfg, prep, filtered, engine) if smooth else None
     return _assemble(log, prep, cfg, filtered, smoothed, engine, passes, aoa)
 
 
-def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: FilterResult,
-              smoothed: FilterResult | None, engine: str, passes: int, aoa: bool
-              ) -> WindEstimate:
-    """The :class:`WindEstimate` on the log's rows from the filter's (and smoother's)
-    record of the rows ``prep.start:``."""
-    out = smoothed or filtered
+@dataclass(frozen=True, eq=False)
+class _States:
+    """The filter's (or smoother's) record on the log's rows (NaN before ``prep.start``),
+    with the calibration and the air angles it implies."""
+
+    x: NDArray[np.float64]
+    scale: NDArray[np.float64]
+    scale_std: NDArray[np.float64]
+    heading: NDArray[np.float64]
+    heading_std: NDArray[np.float64]
+    speed: NDArray[np.float64]
+    alpha: NDArray[np.float64]
+    beta: NDArray[np.float64]
+
+
+def _states(prep: Prepared, cfg: WindSetup, out: FilterResult) -> _States:
+    """:class:`_States` of the record ``out`` of the rows ``prep.start:``."""
     big, k0 = prep.t.size, prep.start
     x = np.full((big, cfg.n), np.nan)
     x[k0:] = out.x
-    cov = np.full((big, 3, 3), np.nan)
-    cov[k0:] = np.einsum("kij,klj->kil", out.s[:, 3:6, :], out.s[:, 3:6, :])
     scale_std = np.full(big, np.nan)
-    _, ic, ih, ib = cfg.layout
+    _, ic, ih, _ = cfg.layout
     std = out.std
     if ic >= 0:  # airspeed_scale = 1 / c, its 1-sigma to first order sigma_c / c^2
         scale = 1.0 / x[:, ic]
@@ -304,25 +312,45 @@ def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: Filte
     speed = np.linalg.norm(vb, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         beta = np.arcsin(np.clip(vb[:, 1] / speed, -1.0, 1.0))
-    alpha = np.arctan2(vb[:, 2], vb[:, 0])
-    floor = measure(prep.t, prep.u, np.arctan2(prep.u[:, 12], prep.u[:, 9]), prep.gps_velocity,
-                    prep.pitot, scale, alpha, beta, heading, prep.airborne)
+    return _States(x=x, scale=scale, scale_std=scale_std, heading=heading,
+                   heading_std=heading_std, speed=speed, alpha=np.arctan2(vb[:, 2], vb[:, 0]),
+                   beta=beta)
+
+
+def _floor(prep: Prepared, st: _States) -> TurbulenceFloor:
+    """The turbulence floor of the log (:func:`estimation.wind.floor.measure`)."""
+    return measure(prep.t, prep.u, np.arctan2(prep.u[:, 12], prep.u[:, 9]), prep.gps_velocity,
+                   prep.pitot, st.scale, st.alpha, st.beta, st.heading, prep.airborne)
+
+
+def _assemble(log: pd.DataFrame, prep: Prepared, cfg: WindSetup, filtered: FilterResult,
+              smoothed: FilterResult | None, engine: str, passes: int, aoa: bool
+              ) -> WindEstimate:
+    """The :class:`WindEstimate` on the log's rows from the filter's (and smoother's)
+    record of the rows ``prep.start:``."""
+    out = smoothed or filtered
+    st = _states(prep, cfg, out)
+    cov = np.full((prep.t.size, 3, 3), np.nan)
+    cov[prep.start:] = np.einsum("kij,klj->kil", out.s[:, 3:6, :], out.s[:, 3:6, :])
+    _, ic, ih, ib = cfg.layout
+    floor = _floor(prep, st)
     if cfg.options.turbulence_floor:
-        air = air_velocity_ned(prep.u, speed, alpha, beta, heading)
-        _apply_floor(floor, cov, air, scale, scale_std, heading_std, ic >= 0, ih >= 0)
+        air = air_velocity_ned(prep.u, st.speed, st.alpha, st.beta, st.heading)
+        _apply_floor(floor, cov, air, st.scale, st.scale_std, st.heading_std, ic >= 0, ih >= 0)
     lat = log["lat_deg"].to_numpy(dtype=np.float64) if "lat_deg" in log.columns else None
     lon = log["lon_deg"].to_numpy(dtype=np.float64) if "lon_deg" in log.columns else None
     if lat is not None:
         lat = pd.Series(lat).interpolate(limit_area="inside").to_numpy()
         lon = pd.Series(lon).interpolate(limit_area="inside").to_numpy()
+    x = st.x
     return WindEstimate(
-        t=prep.t, wind=x[:, 3:6].copy(), wind_cov=cov, airspeed_scale=scale,
-        airspeed_scale_std=scale_std, airspeed=speed, alpha=alpha,
-        beta=beta, imu_bias=x[:, ib:ib + 3].copy() if ib >= 0 else None,
+        t=prep.t, wind=x[:, 3:6].copy(), wind_cov=cov, airspeed_scale=st.scale,
+        airspeed_scale_std=st.scale_std, airspeed=st.speed, alpha=st.alpha,
+        beta=st.beta, imu_bias=x[:, ib:ib + 3].copy() if ib >= 0 else None,
         airborne=prep.airborne, pitot=prep.pitot, gps_velocity=prep.gps_velocity,
         filtered=filtered, smoothed_result=smoothed, options=cfg.options, aoa=aoa,
         engine=engine, filter_passes=passes, lat_deg=lat, lon_deg=lon,
-        heading_offset=heading, heading_offset_std=heading_std,
+        heading_offset=st.heading, heading_offset_std=st.heading_std,
         observability=prep.observability, wind_walk=prep.u[:, 18:21].copy(),
         turbulence_floor=floor)
 
