@@ -85,6 +85,9 @@ def test_text_summary_and_options(files, capsys):
     assert pd.read_csv(d / "text.csv")["airspeed_scale"].eq(0.96).all()
     assert "heading offset" in out and "turn reference (GPS velocity circles" in out
     assert "wind agrees with the turn reference on" in out
+    # the stated noises (the walk given with --set) and the measured floor, not applied
+    assert "noise     wind walk 0.4 / 0.3 m/s/sqrt(s), GPS 0.075 m/s, pitot 0.3 m/s (stated)" in out
+    assert "turbulence gust rate" in out and "(not in the bounds)" in out
 
 
 def test_holdout_and_a_straight_log_warns(files, capsys, tmp_path):
